@@ -1,1 +1,19 @@
-"""datasets stage."""
+"""datasets stage: the Parquet tables between stages (schemas, atomic I/O, the dataset
+directory) and the ``coactive generate`` pipeline that builds them on Ray.
+
+Heavy pieces (Ray, the planner) are imported only by :mod:`datasets.build` when it runs.
+"""
+
+from datasets.candidates import CandidateSet
+from datasets.dataset import Dataset
+from datasets.schemas import (
+    SCHEMA_VERSIONS,
+    schema,
+    table_to_trajectories,
+    trajectories_to_table,
+)
+
+__all__ = [
+    "SCHEMA_VERSIONS", "CandidateSet", "Dataset", "schema", "table_to_trajectories",
+    "trajectories_to_table",
+]
