@@ -1,0 +1,171 @@
+"""Contract checkers for simulated users, after Gymnasium's ``env_checker``.
+
+- :func:`check_user`: run one feedback round through any :class:`~labeling.base.FeedbackSource`
+  and check the event: ids belong to the set, the recorded alpha and xi agree with the recorded
+  scores, the scores agree with the user's model, and skipped/satisfied mean what they say.
+- :func:`check_determinism`: the same seed twice gives the same events.
+- :func:`synthetic_candidate_set`: a hand-made candidate set (straight-line-and-hump
+  trajectories with random heights, tilts and detours, random phi) for checks and tests that
+  must not need the planner.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from coactive.errors import CoactiveError
+from labeling.base import FeedbackSource
+from labeling.feedback import KINDS, FeedbackEvent, achieved_alpha, slack
+from simulation.feature_layout import PHI_DIM
+from simulation.tasks import Task
+from simulation.trajectory import Trajectory
+
+
+class ContractError(CoactiveError, AssertionError):
+    """A simulated user broke the feedback contract."""
+
+
+def _fail(msg: str) -> None:
+    raise ContractError(msg)
+
+
+def check_event(ev: FeedbackEvent, cs, ranking: np.ndarray, scores: np.ndarray | None = None) -> None:
+    """Check one event against the candidate set it answers (and the user's true scores)."""
+    if not isinstance(ev, FeedbackEvent):
+        _fail(f"feedback must return a FeedbackEvent, got {type(ev).__name__}")
+    if ev.task_id != cs.task_id:
+        _fail(f"event task {ev.task_id!r} != candidate set task {cs.task_id!r}")
+    if ev.kind not in KINDS:
+        _fail(f"kind {ev.kind!r} not in {KINDS}")
+    if ev.shown_index != int(ranking[0]) or ev.shown_id != cs.trajectory_ids[ev.shown_index]:
+        _fail(f"shown {ev.shown_index}/{ev.shown_id!r} is not the top of the ranking ({int(ranking[0])})")
+    if ev.kind in ("rerank", "alpha"):
+        if ev.feedback_index is None or not 0 <= ev.feedback_index < cs.n:
+            _fail(f"feedback_index {ev.feedback_index} is not a candidate index")
+        if cs.trajectory_ids[ev.feedback_index] != ev.feedback_id:
+            _fail(f"feedback_id {ev.feedback_id!r} does not match index {ev.feedback_index}")
+        if ev.feedback_index == ev.shown_index:
+            _fail("feedback repeats the shown trajectory")
+        if not np.array_equal(ev.feedback_phi, cs.phi[ev.feedback_index]):
+            _fail("feedback_phi is not the feedback candidate's phi")
+    elif ev.kind == "zerog":
+        if ev.feedback_trajectory is None or ev.feedback_trajectory.trajectory_id != ev.feedback_id:
+            _fail("a zero-G event must carry its new trajectory under feedback_id")
+        if ev.feedback_id in cs.trajectory_ids:
+            _fail(f"zero-G trajectory id {ev.feedback_id!r} clashes with a candidate's")
+        if ev.feedback_trajectory.task_id != cs.task_id:
+            _fail("zero-G trajectory is for another task")
+    else:
+        if ev.feedback_id is not None or ev.feedback_phi is not None:
+            _fail("an event without feedback must have no feedback_id and no feedback_phi")
+        if ev.s_feedback != ev.s_shown:
+            _fail("without feedback s_feedback must equal s_shown (ybar = y)")
+    if ev.skipped and ev.kind != "none":
+        _fail("a skipped round must carry no feedback")
+    if ev.satisfied and ev.kind != "none":
+        _fail("a satisfied user gives no feedback")
+    if not math.isclose(ev.alpha_achieved, achieved_alpha(ev.s_shown, ev.s_feedback, ev.s_best),
+                        rel_tol=1e-9, abs_tol=1e-12):
+        _fail(f"alpha_achieved {ev.alpha_achieved} disagrees with the recorded scores")
+    if not math.isclose(ev.xi, slack(ev.s_shown, ev.s_feedback, ev.s_best, ev.alpha_requested),
+                        rel_tol=1e-9, abs_tol=1e-12):
+        _fail(f"xi {ev.xi} disagrees with the recorded scores")
+    if scores is not None:
+        s = np.asarray(scores, dtype=np.float64)
+        tol = 1e-9 * max(1.0, float(np.abs(s).max()))
+        if abs(ev.s_shown - s[ev.shown_index]) > tol or abs(ev.s_best - s.max()) > tol:
+            _fail("s_shown / s_best disagree with the user's scores")
+        if ev.feedback_index is not None and abs(ev.s_feedback - s[ev.feedback_index]) > tol:
+            _fail("s_feedback disagrees with the user's score of the feedback candidate")
+        if ev.s_best < ev.s_shown - tol:
+            _fail("s_best is below s_shown")
+
+
+def check_user(user: FeedbackSource, cs, rng: np.random.Generator, *, rounds: int = 5) -> list[FeedbackEvent]:
+    """Run ``rounds`` feedback rounds on random rankings of ``cs`` and check every event.
+
+    Users with a ``preference`` attribute also get their recorded scores checked against it.
+    Returns the events.
+    """
+    events = []
+    pref = getattr(user, "preference", None)
+    scores = None if pref is None else pref.score(cs)
+    rankings = [rng.permutation(cs.n) for _ in range(rounds)]
+    if scores is not None:  # also the two edge cases: best on top, worst on top
+        rankings += [np.argsort(-scores, kind="stable"), np.argsort(scores, kind="stable")]
+    for ranking in rankings:
+        ev = user.feedback(cs, ranking, rng)
+        check_event(ev, cs, ranking, scores)
+        events.append(ev)
+    return events
+
+
+def _event_key(ev: FeedbackEvent) -> tuple:
+    phi = None if ev.feedback_phi is None else ev.feedback_phi.tobytes()
+    return (ev.task_id, ev.kind, ev.shown_index, ev.feedback_id, phi, ev.s_shown, ev.s_feedback,
+            ev.s_best, ev.alpha_achieved, ev.xi, ev.skipped, ev.satisfied, ev.feedback_index)
+
+
+def check_determinism(factory: Callable[[int], FeedbackSource], seed: int, cs, *, rounds: int = 8) -> None:
+    """Two users built by ``factory(seed)``, each asked ``rounds`` times (with rankings and
+    per-round generators drawn from ``seed``), must give the same events."""
+
+    def run() -> list[tuple]:
+        user = factory(seed)
+        order = np.random.default_rng(seed)
+        out = []
+        for _ in range(rounds):
+            ranking = order.permutation(cs.n)
+            out.append(_event_key(user.feedback(cs, ranking, None)))
+        return out
+
+    a, b = run(), run()
+    for t, (x, y) in enumerate(zip(a, b, strict=True)):
+        if x != y:
+            _fail(f"seed {seed}: round {t} differs between two runs: {x[:4]} vs {y[:4]}")
+
+
+def synthetic_candidate_set(task: Task, n: int, rng: np.random.Generator):
+    """``n`` hand-made candidates for ``task``: the item goes from start to goal over a hump of
+    random height, with random sideways detour, tilt and wiggle; phi is random normal.
+
+    The trajectories are geometric only (no arm reaching them; joint paths are random smooth
+    curves within the limits): enough for the expert's judgement and the checkers."""
+    from datasets.candidates import CandidateSet
+    from labeling.preferences import JOINT_LOWER, JOINT_UPPER
+
+    n_wp = 30
+    t = np.linspace(0.0, 1.0, n_wp)
+    start = np.array(task.start.position)
+    goal = np.array(task.goal.position)
+    trajs = []
+    for i in range(n):
+        hump = rng.uniform(0.02, 0.5)
+        side = rng.uniform(-0.35, 0.35)
+        tilt = rng.uniform(0.0, 1.2) * (rng.random() < 0.5)
+        wiggle = rng.uniform(0.0, 0.08) * (rng.random() < 0.4)
+        pos = start[None] + t[:, None] * (goal - start)[None]
+        bump = np.sin(np.pi * t)
+        pos[:, 0] += side * bump
+        pos[:, 2] += hump * bump + wiggle * np.sin(6 * np.pi * t) * bump
+        ang = tilt * bump
+        axis = np.array([1.0, 0.0, 0.0]) if rng.random() < 0.5 else np.array([0.0, 1.0, 0.0])
+        quat = np.concatenate([np.cos(ang / 2)[:, None], np.sin(ang / 2)[:, None] * axis[None]], axis=1)
+        mid = rng.uniform(0.2, 0.8, size=7)
+        amp = rng.uniform(0.0, 0.25, size=7)
+        u = np.clip(mid[None] + amp[None] * np.sin(np.pi * t)[:, None] * rng.choice([-1, 1], 7), 0.0, 1.0)
+        q = JOINT_LOWER + u * (JOINT_UPPER - JOINT_LOWER)
+        trajs.append(Trajectory(
+            trajectory_id=f"{task.task_id}/{i}", task_id=task.task_id, arm=task.arm, waypoints=q,
+            times=t * rng.uniform(2.0, 6.0), item_poses=np.concatenate([pos, quat], axis=1),
+            planner="synthetic", seed=int(i), family="synthetic",
+        ))
+    phi = rng.standard_normal((n, PHI_DIM))
+    return CandidateSet(task=task, trajectory_ids=tuple(t.trajectory_id for t in trajs), phi=phi,
+                        trajectories=tuple(trajs))
+
+
+__all__ = ["ContractError", "check_determinism", "check_event", "check_user", "synthetic_candidate_set"]

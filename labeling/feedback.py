@@ -1,0 +1,406 @@
+"""Simulated coactive feedback: what a user does when shown a ranked list of trajectories.
+
+Three kinds, as the paper's users gave them (section 3) plus the analysis's idealisation:
+
+- ``rerank``: scan down the list and pick the first trajectory perceived better than the top;
+- ``zerog``: move one or a few waypoints of the top trajectory to raise s*, giving a new,
+  collision-free, featurised trajectory (falls back to re-rank when no edit helps);
+- ``alpha``: pick ybar among the candidates with s*(ybar) >= s*(y) + alpha (s*(y*) - s*(y)) - xi,
+  for a requested alpha and slack xi drawn from an exponential distribution.
+
+Noise knobs (:class:`NoiseModel`), after B-Pref's simulated teachers. They all act on scores
+**normalised by the task's spread** (worst candidate 0, best 1, :func:`labeling.base.normalised`),
+so "sigma 0.1" means a tenth of the worst-to-best distance for every task and user (a
+temperature on an unscaled utility would make a user with large scores nearly deterministic):
+
+- ``sigma``: Gaussian perception noise added to each candidate's normalised score;
+- ``beta``: rationality; a judgement "i is better than j" is drawn with probability
+  sigmoid(beta (u_i - u_j)) (the two-way softmax of Bradley-Terry); ``inf`` is a rational user;
+- ``mistake``: probability that a judgement is flipped;
+- ``skip``: probability that the user gives no feedback at all this round;
+- ``equal``: perceived differences below this count as "not better";
+- ``gamma``: myopia, each time step's contribution discounted by gamma^(N-1-t), so later
+  waypoints weigh more (only for preference models with per-step scores: the expert; a linear
+  user has none and refuses gamma < 1 rather than ignore it silently).
+
+Every event records what happened in the user's true scores: s*(y), s*(ybar), s*(y*), the
+achieved alpha and the slack xi, so that the regret bound is evaluated on what happened. A round
+without feedback (skipped, satisfied, nothing perceived better) counts as ybar = y.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from coactive.errors import CoactiveError, ConfigError
+from coactive.seeding import derive_seed, np_random
+from labeling.base import FeedbackSource, PreferenceModel, normalised, spread
+from simulation.feature_layout import PHI_DIM
+from simulation.trajectory import Trajectory
+
+if TYPE_CHECKING:  # pragma: no cover
+    from datasets.candidates import CandidateSet
+    from simulation.tasks import Task
+
+KINDS: tuple[str, ...] = ("rerank", "zerog", "alpha", "none")
+"""Feedback kinds an event can carry (``none``: the user gave no feedback)."""
+MODES: tuple[str, ...] = ("rerank", "zerog", "alpha")
+"""Feedback a simulated user can be asked to give."""
+
+_TINY = 1e-12
+
+
+def achieved_alpha(s_shown: float, s_feedback: float, s_best: float) -> float:
+    """(s*(ybar) - s*(y)) / (s*(y*) - s*(y)); 1.0 when y is already optimal."""
+    gap = s_best - s_shown
+    if gap <= _TINY * max(1.0, abs(s_best)):
+        return 1.0
+    return (s_feedback - s_shown) / gap
+
+
+def slack(s_shown: float, s_feedback: float, s_best: float, alpha: float) -> float:
+    """xi = max(0, s*(y) + alpha (s*(y*) - s*(y)) - s*(ybar))."""
+    return max(0.0, s_shown + alpha * (s_best - s_shown) - s_feedback)
+
+
+@dataclass(frozen=True, eq=False)
+class FeedbackEvent:
+    """One round's feedback on a ranked list, with the user's true scores recorded."""
+
+    task_id: str
+    """The task (context x)."""
+    kind: str
+    """What was given: ``rerank``, ``zerog``, ``alpha`` or ``none``."""
+    shown_index: int
+    """Index in the candidate set of the top-ranked trajectory y."""
+    shown_id: str
+    """Its trajectory id."""
+    feedback_id: str | None
+    """Id of ybar; None when no feedback was given (skipped, satisfied, nothing better)."""
+    feedback_phi: np.ndarray | None
+    """(219,) phi(x, ybar), or None without feedback."""
+    s_shown: float
+    """s*(x, y)."""
+    s_feedback: float
+    """s*(x, ybar); equal to ``s_shown`` when no feedback was given (ybar = y)."""
+    s_best: float
+    """s*(x, y*), y* the best of the task's candidates."""
+    alpha_requested: float
+    """The alpha the user was asked to achieve (1.0 for plain re-rank and zero-G users)."""
+    alpha_achieved: float
+    """(s_feedback - s_shown) / (s_best - s_shown); 1.0 when y is optimal."""
+    xi: float
+    """max(0, s_shown + alpha_requested (s_best - s_shown) - s_feedback)."""
+    skipped: bool = False
+    """The user skipped this round (skip probability)."""
+    satisfied: bool = False
+    """The top trajectory was within the satisfaction tolerance of the best."""
+    feedback_index: int | None = None
+    """Index of ybar in the candidate set; None for a zero-G trajectory or no feedback."""
+    feedback_trajectory: Trajectory | None = None
+    """The new trajectory of a zero-G edit, else None."""
+    requested: str = "rerank"
+    """The feedback mode the user was asked for; differs from ``kind`` after a fallback."""
+    spread: float = 1.0
+    """max - min of s* over the task's candidates: the unit of the noise knobs."""
+    note: str = ""
+    """Why no feedback or a fallback happened, for the record."""
+    meta: dict = field(default_factory=dict)
+    """Extra facts (the drawn slack, the edit made)."""
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ConfigError(f"feedback kind must be one of {KINDS}, got {self.kind!r}")
+        if self.requested not in MODES:
+            raise ConfigError(f"requested mode must be one of {MODES}, got {self.requested!r}")
+        if (self.kind == "none") != (self.feedback_id is None):
+            raise ConfigError(
+                f"kind {self.kind!r} with feedback_id {self.feedback_id!r}: an id is given "
+                "exactly when feedback is"
+            )
+        if self.feedback_phi is not None:
+            phi = np.asarray(self.feedback_phi, dtype=np.float64)
+            if phi.shape != (PHI_DIM,):
+                raise ConfigError(f"feedback_phi must be ({PHI_DIM},), got {phi.shape}")
+            object.__setattr__(self, "feedback_phi", phi)
+        elif self.kind != "none":
+            raise ConfigError(f"a {self.kind} event needs feedback_phi")
+        if (self.kind == "zerog") != (self.feedback_trajectory is not None):
+            raise ConfigError("feedback_trajectory is given exactly for zero-G feedback")
+        if self.kind in ("rerank", "alpha") and self.feedback_index is None:
+            raise ConfigError(f"a {self.kind} event needs feedback_index")
+        if not 0.0 < self.alpha_requested <= 1.0:
+            raise ConfigError(f"alpha_requested must be in (0, 1], got {self.alpha_requested}")
+        for f in ("s_shown", "s_feedback", "s_best", "alpha_achieved", "xi", "spread"):
+            if not math.isfinite(getattr(self, f)):
+                raise ConfigError(f"{f} must be finite, got {getattr(self, f)}")
+        if self.xi < 0:
+            raise ConfigError(f"xi must be >= 0, got {self.xi}")
+
+    @property
+    def has_feedback(self) -> bool:
+        return self.kind != "none"
+
+    @property
+    def regret(self) -> float:
+        """s*(y*) - s*(y) of the shown trajectory."""
+        return self.s_best - self.s_shown
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """B-Pref-style noise knobs, all relative to the spread of s* over the task's candidates."""
+
+    sigma: float = 0.0
+    """Sd of Gaussian perception noise on normalised scores (0.1: a tenth of worst-to-best)."""
+    beta: float = math.inf
+    """Rationality of each judgement, P(i better) = sigmoid(beta (u_i - u_j)); inf: rational."""
+    mistake: float = 0.0
+    """Probability a judgement is flipped."""
+    skip: float = 0.0
+    """Probability of giving no feedback this round."""
+    equal: float = 0.0
+    """Perceived normalised differences up to this count as "not better"."""
+    gamma: float = 1.0
+    """Myopia discount per time step back from the end (1: none)."""
+
+    def __post_init__(self) -> None:
+        if not (self.sigma >= 0 and math.isfinite(self.sigma)):
+            raise ConfigError(f"sigma must be finite and >= 0, got {self.sigma}")
+        if not self.beta > 0:
+            raise ConfigError(f"beta must be > 0 (inf for a rational user), got {self.beta}")
+        for f in ("mistake", "skip"):
+            if not 0.0 <= getattr(self, f) <= 1.0:
+                raise ConfigError(f"{f} must be a probability in [0, 1], got {getattr(self, f)}")
+        if not self.equal >= 0:
+            raise ConfigError(f"equal must be >= 0, got {self.equal}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ConfigError(f"gamma must be in (0, 1], got {self.gamma}")
+
+    @property
+    def is_noiseless(self) -> bool:
+        return (
+            self.sigma == 0 and math.isinf(self.beta) and self.mistake == 0 and self.skip == 0
+            and self.equal == 0 and self.gamma == 1.0
+        )
+
+
+Featurizer = Callable[["Task", Sequence[Trajectory]], np.ndarray]
+"""(task, trajectories) -> (m, 219) phi."""
+
+
+def default_featurizer(task: Task, trajectories: Sequence[Trajectory]) -> np.ndarray:
+    from simulation.features import featurize
+
+    return featurize(task, list(trajectories)).phi
+
+
+class SimulatedUser(FeedbackSource):
+    """A simulated user: a hidden preference model plus a way of giving feedback and noise.
+
+    Parameters
+    ----------
+    preference: the hidden s* (an :class:`~labeling.preferences.ExpertUser` or ``LinearUser``).
+    feedback: ``rerank``, ``zerog`` or ``alpha``.
+    alpha: the requested alpha in (0, 1] (recorded for every mode; the target for ``alpha``).
+    noise: the noise knobs.
+    slack: mean of the exponential slack xi, in units of the task's spread (``alpha`` mode).
+    satisfied_tol: the user is satisfied, and gives no feedback, when
+        s*(y*) - s*(y) <= satisfied_tol x spread; None: never satisfied (always tries).
+    seed: seeds the generator used when ``feedback`` is called without one.
+    editor: proposes zero-G edits of a trajectory (default :class:`labeling.zerog.ZeroGEditor`,
+        needs the Baxter model and planner).
+    featurizer: phi of new trajectories (default :func:`simulation.features.featurize`).
+    """
+
+    def __init__(
+        self,
+        preference: PreferenceModel,
+        feedback: str = "rerank",
+        *,
+        alpha: float = 1.0,
+        noise: NoiseModel | None = None,
+        slack: float = 0.0,
+        satisfied_tol: float | None = 0.0,
+        seed: int | None = 0,
+        editor: ZeroGEditorLike | None = None,
+        featurizer: Featurizer | None = None,
+    ) -> None:
+        if not isinstance(preference, PreferenceModel):
+            raise ConfigError(f"preference must be a PreferenceModel, got {type(preference).__name__}")
+        if feedback not in MODES:
+            raise ConfigError(f"feedback must be one of {MODES}, got {feedback!r}")
+        if not 0.0 < alpha <= 1.0:
+            raise ConfigError(f"alpha must be in (0, 1], got {alpha}")
+        if not (slack >= 0 and math.isfinite(slack)):
+            raise ConfigError(f"slack must be finite and >= 0, got {slack}")
+        if satisfied_tol is not None and not satisfied_tol >= 0:
+            raise ConfigError(f"satisfied_tol must be >= 0 or None, got {satisfied_tol}")
+        self.preference = preference
+        self.mode = feedback
+        self.alpha = float(alpha)
+        self.noise = noise if noise is not None else NoiseModel()
+        if self.noise.gamma != 1.0 and not preference.supports_myopia:
+            raise ConfigError(
+                f"myopia (gamma={self.noise.gamma}) needs per-step scores; "
+                f"{type(preference).__name__} has none"
+            )
+        self.slack = float(slack)
+        self.satisfied_tol = satisfied_tol
+        self.seed = seed
+        self._rng, self.seed_ = np_random(seed)
+        self.editor = editor
+        self.featurizer = featurizer
+
+    def __repr__(self) -> str:
+        return (
+            f"SimulatedUser({self.preference!r}, feedback={self.mode!r}, alpha={self.alpha}, "
+            f"noise={self.noise!r}, slack={self.slack}, seed={self.seed_})"
+        )
+
+    # ------------------------------------------------------------------ judgements
+    def _judge(self, d: float, rng: np.random.Generator, *, strict: bool) -> bool:
+        """Is a perceived normalised advantage ``d`` judged positive? One draw per judgement
+        (always taken, so the random stream does not depend on the outcome)."""
+        nz = self.noise
+        r_choice, r_mistake = rng.random(2)
+        if nz.equal > 0 and abs(d) <= nz.equal:
+            ok = False
+        elif math.isinf(nz.beta):
+            ok = d > 0 if strict else d >= 0
+        else:
+            ok = r_choice < 1.0 / (1.0 + math.exp(-min(max(nz.beta * d, -700.0), 700.0)))
+        if r_mistake < nz.mistake:
+            ok = not ok
+        return ok
+
+    def perceived(self, cs: CandidateSet, scores: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(n,) the normalised scores the user perceives: myopic, plus Gaussian noise."""
+        base = scores if self.noise.gamma == 1.0 else self.preference.score_myopic(cs, self.noise.gamma)
+        u = normalised(base)
+        if self.noise.sigma > 0:
+            u = u + self.noise.sigma * rng.standard_normal(u.shape[0])
+        return u
+
+    # ------------------------------------------------------------------ the round
+    def feedback(
+        self, cs: CandidateSet, ranking: np.ndarray, rng: np.random.Generator | None = None
+    ) -> FeedbackEvent:
+        rng = self._rng if rng is None else rng
+        ranking = _check_ranking(ranking, cs.n)
+        s = np.asarray(self.preference.score(cs), dtype=np.float64)
+        if s.shape != (cs.n,):
+            raise CoactiveError(f"preference returned scores of shape {s.shape}, expected ({cs.n},)")
+        top = int(ranking[0])
+        sp = spread(s)
+        s_best = float(s.max())
+
+        def event(kind: str, idx: int | None, *, s_fb: float | None = None, phi=None, traj=None,
+                  fid: str | None = None, note: str = "", skipped=False, satisfied=False, meta=None):
+            if kind in ("rerank", "alpha"):
+                s_fb, phi, fid = float(s[idx]), cs.phi[idx], cs.trajectory_ids[idx]
+            elif kind == "none":
+                s_fb = float(s[top])
+            return FeedbackEvent(
+                task_id=cs.task_id, kind=kind, shown_index=top, shown_id=cs.trajectory_ids[top],
+                feedback_id=fid, feedback_phi=phi, s_shown=float(s[top]), s_feedback=float(s_fb),
+                s_best=s_best, alpha_requested=self.alpha,
+                alpha_achieved=achieved_alpha(float(s[top]), float(s_fb), s_best),
+                xi=slack(float(s[top]), float(s_fb), s_best, self.alpha), skipped=skipped,
+                satisfied=satisfied, feedback_index=idx, feedback_trajectory=traj,
+                requested=self.mode, spread=sp, note=note, meta=dict(meta or {}),
+            )
+
+        satisfied = self.satisfied_tol is not None and (s_best - s[top]) <= self.satisfied_tol * sp
+        if rng.random() < self.noise.skip:
+            return event("none", None, note="skipped", skipped=True, satisfied=bool(satisfied))
+        if satisfied:
+            return event("none", None, note="satisfied", satisfied=True)
+        u = self.perceived(cs, s, rng)
+
+        if self.mode == "alpha":
+            xi_u = float(rng.exponential(self.slack)) if self.slack > 0 else 0.0
+            target = u[top] + self.alpha * (u.max() - u[top]) - xi_u
+            meta = {"slack_drawn": xi_u * sp}
+            # the least improvement that meets the target: feedback is informative by alpha,
+            # not by more, so the alpha sweep means something
+            order = [int(i) for i in np.argsort(u, kind="stable") if int(i) != top and u[i] > u[top]]
+            for i in order:
+                if self._judge(float(u[i] - target), rng, strict=False):
+                    return event("alpha", i, meta=meta)
+            return event("none", None, note="nothing perceived to meet the alpha target", meta=meta)
+
+        if self.mode == "zerog":
+            ev = self._zerog(cs, s, top, rng, event)
+            if ev is not None:
+                return ev
+            note = "zero-G found no improving edit; re-ranked instead"
+        else:
+            note = ""
+        for pos in range(1, cs.n):
+            i = int(ranking[pos])
+            if self._judge(float(u[i] - u[top]), rng, strict=True):
+                return event("rerank", i, note=note, meta={"position": pos})
+        return event("none", None, note=(note + "; " if note else "") + "nothing perceived better")
+
+    def _zerog(self, cs: CandidateSet, s: np.ndarray, top: int, rng: np.random.Generator, event):
+        if cs.trajectories is None:
+            raise ConfigError(f"task {cs.task_id}: zero-G feedback needs the trajectories loaded")
+        editor = self.editor
+        if editor is None:
+            from labeling.zerog import ZeroGEditor
+
+            editor = self.editor = ZeroGEditor()
+        y = cs.trajectories[top]
+        edits = list(editor.propose(cs.task, y, rng))
+        if not edits:
+            return None
+        featurizer = self.featurizer or default_featurizer
+        phi = np.asarray(featurizer(cs.task, edits), dtype=np.float64)
+        if phi.shape != (len(edits), PHI_DIM):
+            raise CoactiveError(f"featurizer gave {phi.shape}, expected ({len(edits)}, {PHI_DIM})")
+        s_new = np.asarray(self.preference.score_trajectories(cs.task, edits, phi), dtype=np.float64)
+        sp = spread(s)
+        # the user keeps the edit they perceive best, if it beats y by more than "equal"
+        u_new = (s_new - s[top]) / sp
+        if self.noise.sigma > 0:
+            u_new = u_new + self.noise.sigma * rng.standard_normal(u_new.shape[0])
+        j = int(np.argmax(u_new))
+        if not self._judge(float(u_new[j]), rng, strict=True):
+            return None
+        return event("zerog", None, s_fb=float(s_new[j]), phi=phi[j], traj=edits[j],
+                     fid=edits[j].trajectory_id, meta={"edit": edits[j].meta.get("edit", ""),
+                                                       "n_edits": len(edits)})
+
+
+class ZeroGEditorLike:
+    """What :class:`SimulatedUser` needs of a zero-G editor (duck-typed)."""
+
+    def propose(self, task: Task, y: Trajectory, rng: np.random.Generator) -> Sequence[Trajectory]:
+        """Collision-free edited versions of ``y`` (may be empty)."""
+        raise NotImplementedError
+
+
+def _check_ranking(ranking: np.ndarray, n: int) -> np.ndarray:
+    r = np.asarray(ranking)
+    if r.ndim != 1 or r.size == 0 or not np.issubdtype(r.dtype, np.integer):
+        raise ConfigError(f"ranking must be a non-empty 1-D integer array, got {r.dtype} {r.shape}")
+    if r.min() < 0 or r.max() >= n or len(np.unique(r)) != r.size:
+        raise ConfigError(f"ranking must hold distinct candidate indices in [0, {n}), got {r.tolist()[:10]}...")
+    return r
+
+
+def user_seed(seed: int, *keys: object) -> int:
+    """A child seed for one user in a study cell (see :func:`coactive.seeding.derive_seed`)."""
+    return derive_seed(seed, "user", *keys)
+
+
+__all__ = [
+    "KINDS", "MODES", "FeedbackEvent", "NoiseModel", "SimulatedUser", "ZeroGEditorLike",
+    "achieved_alpha", "default_featurizer", "slack", "user_seed",
+]
