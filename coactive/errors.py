@@ -40,3 +40,7 @@ class ConfigError(CoactiveError, ValueError):
 
 class NotFittedError(CoactiveError, ValueError):
     """A learner was used before it had what it needs (for example, training data)."""
+
+
+class ContractError(CoactiveError, AssertionError):
+    """An implementation breaks an interface's contract (raised by the contract checkers)."""

@@ -1,0 +1,164 @@
+"""The one interface every learner implements: score, rank, update (and optional batch fit).
+
+Learners follow scikit-learn's estimator conventions (``STYLE.md``): ``__init__`` only stores
+hyper-parameters, unchanged; validation happens when data arrives; learned state lives in
+attributes ending in ``_`` (so :func:`is_fitted` and :meth:`Learner.clone` can tell it from
+hyper-parameters). :class:`Learner` derives from :class:`sklearn.base.BaseEstimator`, which gives
+``get_params`` / ``set_params`` / ``repr`` and makes :func:`sklearn.base.clone` work.
+
+The interaction (paper section 3): the robot ranks a task's candidates with :meth:`Learner.rank`
+and shows the top one, index ``shown``; the user answers with an improved trajectory whose
+features are ``feedback_phi`` (a re-ranked candidate or a zero-G edit, which need not be in the
+candidate set); :meth:`Learner.update` takes that step. A learner never learns who gave the
+feedback, nor the user's scores.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from sklearn.base import BaseEstimator
+from sklearn.base import clone as sk_clone
+
+from coactive.errors import ConfigError
+from datasets.candidates import CandidateSet
+from simulation.feature_layout import PHI_DIM
+
+FeedbackRecord = tuple[CandidateSet, int, np.ndarray]
+"""One past interaction: (the candidate set ranked, index shown, phi of the feedback (219,))."""
+
+
+def stable_rank(scores: np.ndarray) -> np.ndarray:
+    """Indices best first: descending score, ties broken by candidate index (ascending).
+
+    With all scores equal this is the candidate (planner) order.
+    """
+    s = np.asarray(scores, dtype=np.float64)
+    # argsort of -s with a stable sort keeps equal scores in index order.
+    return np.argsort(-s, kind="stable")
+
+
+def learned_attributes(obj: object) -> list[str]:
+    """Names of learned attributes (end in ``_``, not dunder), the scikit-learn convention."""
+    return sorted(k for k in vars(obj) if k.endswith("_") and not k.startswith("__"))
+
+
+def is_fitted(obj: object) -> bool:
+    """Whether ``obj`` holds any learned state."""
+    return bool(learned_attributes(obj))
+
+
+def check_feedback(cs: CandidateSet, shown: int, feedback_phi: np.ndarray) -> tuple[int, np.ndarray]:
+    """Validate one update's inputs; returns ``(shown, feedback_phi as float64 (219,))``."""
+    if not isinstance(shown, (int, np.integer)) or isinstance(shown, bool):
+        raise ConfigError(f"shown must be an integer candidate index, got {shown!r}")
+    shown = int(shown)
+    if not 0 <= shown < cs.n:
+        raise ConfigError(f"shown must be in [0, {cs.n}) for task {cs.task_id}, got {shown}")
+    fb = np.asarray(feedback_phi, dtype=np.float64)
+    if fb.shape != (PHI_DIM,):
+        raise ConfigError(f"feedback_phi must be ({PHI_DIM},), got {fb.shape}")
+    if not np.all(np.isfinite(fb)):
+        raise ConfigError("feedback_phi holds NaN or inf")
+    return shown, fb
+
+
+def check_ratings(candidate_sets: Sequence[CandidateSet], ratings) -> list[np.ndarray]:
+    """Validate ratings aligned with ``candidate_sets``: one (n_i,) finite array per set."""
+    if ratings is None:
+        raise ConfigError("ratings are required: one (n_i,) array per candidate set")
+    ratings = list(ratings)
+    if len(ratings) != len(candidate_sets):
+        raise ConfigError(
+            f"need one ratings array per candidate set: {len(candidate_sets)} sets, "
+            f"{len(ratings)} arrays"
+        )
+    out = []
+    for cs, r in zip(candidate_sets, ratings, strict=True):
+        r = np.asarray(r, dtype=np.float64)
+        if r.shape != (cs.n,):
+            raise ConfigError(f"ratings of task {cs.task_id} must be ({cs.n},), got {r.shape}")
+        if not np.all(np.isfinite(r)):
+            raise ConfigError(f"ratings of task {cs.task_id} hold NaN or inf")
+        out.append(r)
+    return out
+
+
+class Learner(BaseEstimator, ABC):
+    """Ranks a task's candidate trajectories and (for the online learners) learns from feedback."""
+
+    #: Public name stem (see :mod:`learners.registry`); subclasses refine :attr:`name`.
+    _base_name: str = "learner"
+
+    @property
+    def name(self) -> str:
+        """The public name used in study results (e.g. ``tpp:robot-arm``, ``mmp-online``)."""
+        return self._base_name
+
+    def fit(self, candidate_sets: Sequence[CandidateSet], ratings=None) -> Learner:
+        """Batch training on labelled candidate sets. The default does nothing and records nothing.
+
+        Only :class:`learners.oracle.OracleSVM` learns from ratings; the online learners are
+        pre-trained from feedback with :meth:`fit_feedback` instead.
+        """
+        return self
+
+    @abstractmethod
+    def score(self, cs: CandidateSet) -> np.ndarray:
+        """(n,) scores of the candidates, higher is better."""
+
+    def rank(self, cs: CandidateSet) -> np.ndarray:
+        """(n,) int indices best first; stable: ties are broken by candidate index."""
+        return stable_rank(self.score(cs))
+
+    def update(self, cs: CandidateSet, shown: int, feedback_phi: np.ndarray) -> Learner:
+        """One online step after the user answered ``shown`` with a trajectory of features
+        ``feedback_phi``. The default (learners that never learn) validates and ignores it."""
+        check_feedback(cs, shown, feedback_phi)
+        return self
+
+    def fit_feedback(self, history: Iterable[FeedbackRecord]) -> Learner:
+        """Pre-train from other tasks' feedback: forget any state, then replay ``history``
+        through :meth:`update` in order. Online learners mark themselves ``pretrained_``."""
+        for k in learned_attributes(self):
+            delattr(self, k)
+        for cs, shown, fb in history:
+            self.update(cs, shown, fb)
+        return self
+
+    def clone(self) -> Learner:
+        """An unfitted copy with the same hyper-parameters (scikit-learn's ``clone``)."""
+        return sk_clone(self)
+
+
+def resolve_initial_weights(initial_weights, sl: slice, name: str) -> np.ndarray | None:
+    """Initial weights for a learner on feature slice ``sl``: a copy as (dim,) float64.
+
+    Accepts the group's own dimension, or the full 219 (then sliced), so weights learned by
+    a learner on all features can seed one on a group.
+    """
+    if initial_weights is None:
+        return None
+    w = np.array(initial_weights, dtype=np.float64)  # a copy: never alias the parameter
+    dim = sl.stop - sl.start
+    if w.shape == (PHI_DIM,) and dim != PHI_DIM:
+        w = w[sl].copy()
+    if w.shape != (dim,):
+        raise ConfigError(f"{name}: initial_weights must be ({dim},) or ({PHI_DIM},), got {w.shape}")
+    if not np.all(np.isfinite(w)):
+        raise ConfigError(f"{name}: initial_weights hold NaN or inf")
+    return w
+
+
+__all__ = [
+    "FeedbackRecord",
+    "Learner",
+    "check_feedback",
+    "check_ratings",
+    "is_fitted",
+    "learned_attributes",
+    "resolve_initial_weights",
+    "stable_rank",
+]
