@@ -6,7 +6,8 @@ Declared once here so that features, datasets, learners and reports agree on it.
   ``[p, q, f]`` with p the attribute of the surrounding object o_k, q the attribute of the
   carried item, f in (dx, dy, dz, below), flattened in C order.
 - phi_E (section 4.2), 75, in the paper's concatenation order: object-environment (20),
-  object-trajectory (28), robot-arm (27).
+  object-trajectory (28), robot-arm (27). The order within each group, and one name per column,
+  are documented in :mod:`simulation.features` (``feature_names()``).
 """
 
 from __future__ import annotations

@@ -403,6 +403,11 @@ class FeatureSet:
         """(B, 75) environment features: object-environment | object-trajectory | robot-arm."""
         return self.phi[:, PHI_O_DIM:]
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        """One name per column of ``phi`` (:func:`feature_names`)."""
+        return feature_names()
+
     def group(self, name: str) -> np.ndarray:
         """The columns of group ``name`` (or ``all``)."""
         from simulation.feature_layout import group_slice

@@ -76,11 +76,11 @@ def _signal_features_batched(poses: np.ndarray, vertical: np.ndarray) -> np.ndar
 
 
 def run() -> list[BenchResult]:
-    from simulation.catalogue import get_task
+    from simulation.catalogue import BASE_TASKS
     from simulation.features import featurize, featurize_one, resample
     from simulation.robot import BaxterArm, scene_for
 
-    task = get_task(TASK_ID)
+    task = next(t for t in BASE_TASKS if t.task_id == TASK_ID)
     arm = BaxterArm(task.arm)
     scene = scene_for(task, arm)
     trajs = _candidates(task, arm, N_TRAJ, seed=0)

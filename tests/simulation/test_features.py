@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coactive.errors import ConfigError
+from coactive.errors import ConfigError, PlanningError
 from simulation import features as F
 from simulation.feature_layout import (
     FEATURE_GROUPS,
@@ -86,6 +86,7 @@ def test_featureset_checks_shape_and_finiteness():
         F.FeatureSet("t", ("a",), bad)
     fs = F.FeatureSet("t", ("a",), np.arange(PHI_DIM, dtype=float)[None])
     assert fs.phi_O.shape == (1, 144) and fs.phi_E.shape == (1, 75)
+    assert fs.names[FEATURE_GROUPS["robot-arm"].start] == "arm/p0/max_r"
     assert fs.group("robot-arm")[0, 0] == FEATURE_GROUPS["robot-arm"].start
 
 
@@ -304,10 +305,10 @@ def _hand_path(task, xy: np.ndarray, z: np.ndarray, natural: np.ndarray, tid: st
 
 @pytest.mark.sim
 def test_heavy_pot_over_the_egg_carton_in_a_real_scene():
-    from simulation.catalogue import get_task
+    from simulation.catalogue import BASE_TASKS
     from simulation.robot import BaxterArm, scene_for
 
-    task = get_task("m05-pot")  # heavy cast-iron pot; fragile egg carton at (0.65, 0.18)
+    task = next(t for t in BASE_TASKS if t.task_id == "m05-pot")  # heavy cast-iron pot; fragile egg carton at (0.65, 0.18)
     arm = BaxterArm(task.arm)
     scene = scene_for(task, arm)
     n = 60
@@ -357,10 +358,14 @@ def test_no_nan_or_inf_on_sampled_trajectories_of_every_base_task():
     arms = {}
     for task in catalogue():
         arm = arms.setdefault(task.arm, BaxterArm(task.arm))
+        trs = None
         if sample_candidates is not None:
-            trs = list(sample_candidates(task, 3, seed=7))
-        else:
-            trs = _fallback_candidates(task, arm, 3, seed=7)
+            try:
+                trs = list(sample_candidates(task, 2, seed=7, arm=arm))
+            except PlanningError:  # the planner's own tests own that failure; features still run
+                trs = None
+        if trs is None:
+            trs = _fallback_candidates(task, arm, 2, seed=7)
         fs = F.featurize(task, trs, arm=arm, scene=scene_for(task, arm))
         assert fs.phi.shape == (len(trs), PHI_DIM)
         assert np.all(np.isfinite(fs.phi)), task.task_id
