@@ -27,10 +27,12 @@ from simulation.tasks import (
     Task,
 )
 
-COUNTER = Counter()
+# The counter spans x 0.40-0.90 in front of Baxter: the band the left arm reaches with the
+# item held upright (measured with simulation.robot's IK); the customer stands at its far edge.
+COUNTER = Counter(center=(0.65, 0.0, -0.40), size=(0.50, 1.60, 0.50))
 TOP = COUNTER.top_z
-START_XY = (0.62, 0.45)
-GOAL_XY = (0.62, -0.10)
+START_XY = (0.60, 0.52)
+GOAL_XY = (0.60, -0.16)
 LIFT = 0.02  # items start and end this far above the counter (already lifted / about to land)
 
 
@@ -87,7 +89,7 @@ def _obj(name: str, x: float, y: float, shape: Shape, attrs: tuple[str, ...], co
 
 
 def laptop(x: float, y: float) -> SceneObject:
-    return _obj("laptop", x, y, _box(0.24, 0.32, 0.03), ("electronic", "fragile"), (0.15, 0.15, 0.18))
+    return _obj("laptop", x, y, _box(0.30, 0.24, 0.03), ("electronic", "fragile"), (0.15, 0.15, 0.18))
 
 
 def vase(x: float, y: float) -> SceneObject:
@@ -130,7 +132,7 @@ def tomatoes_obj(x: float, y: float) -> SceneObject:
     return _obj("tomatoes", x, y, _sphere(0.055), ("fragile",), (0.85, 0.15, 0.1))
 
 
-CUSTOMER = Person(position=(1.35, 0.15, -0.93))
+CUSTOMER = Person(position=(1.10, 0.15, -0.93))
 
 
 def _task(task_id: str, activity: str, description: str, item: str, objects, person=None,
@@ -153,39 +155,39 @@ def _task(task_id: str, activity: str, description: str, item: str, objects, per
 BASE_TASKS: tuple[Task, ...] = (
     # manipulation-centric: the item itself matters
     _task("m01-cereal", "manipulation", "check out a cereal box past bread and cans",
-          "cereal box", [bread(0.75, 0.20), cans(0.50, 0.12)]),
+          "cereal box", [bread(0.72, 0.20), cans(0.52, 0.12)]),
     _task("m02-tomatoes", "manipulation", "check out tomatoes without bumping the cans",
-          "tomatoes", [cans(0.62, 0.18), _obj("jar", 0.80, 0.25, _cyl(0.045, 0.14), ("fragile",), (0.8, 0.8, 0.5))]),
+          "tomatoes", [cans(0.60, 0.18), _obj("jar", 0.76, 0.24, _cyl(0.045, 0.14), ("fragile",), (0.8, 0.8, 0.5))]),
     _task("m03-soda", "manipulation", "check out a soda can past a phone",
-          "soda can", [phone(0.62, 0.17), cans(0.85, 0.05)]),
+          "soda can", [phone(0.60, 0.17), cans(0.78, 0.05)]),
     _task("m04-bread", "manipulation", "check out a bread loaf past a milk carton",
-          "bread loaf", [milk_carton(0.62, 0.18), cans(0.48, 0.30)]),
+          "bread loaf", [milk_carton(0.60, 0.18), cans(0.47, 0.30)]),
     _task("m05-pot", "manipulation", "check out a cast-iron pot past an egg carton",
-          "cast-iron pot", [egg_carton(0.65, 0.18), bread(0.88, 0.05)]),
+          "cast-iron pot", [egg_carton(0.62, 0.18), bread(0.78, 0.04)]),
     # environment-centric: interactions with surrounding objects matter
     _task("e01-eggs", "environment", "check out an egg carton past a laptop and a glass of water",
-          "egg carton", [laptop(0.66, 0.18), glass_of_water(0.50, 0.05)]),
+          "egg carton", [laptop(0.68, 0.18), glass_of_water(0.46, 0.06)]),
     _task("e02-wine", "environment", "check out a glass of wine past a laptop and a flower vase",
-          "wine glass", [laptop(0.62, 0.17), vase(0.85, 0.20)]),
+          "wine glass", [laptop(0.58, 0.17), vase(0.82, 0.20)]),
     _task("e03-milk", "environment", "check out a heavy milk jug past a laptop and eggs",
-          "milk jug", [laptop(0.70, 0.20), egg_carton(0.50, 0.15)]),
+          "milk jug", [laptop(0.70, 0.20), egg_carton(0.46, 0.15)]),
     _task("e04-vase", "environment", "check out a flower vase past a tablet and cans",
-          "flower vase", [tablet(0.62, 0.18), cans(0.85, 0.10)]),
+          "flower vase", [tablet(0.60, 0.18), cans(0.80, 0.10)]),
     _task("e05-coffee", "environment", "check out a hot coffee past a laptop and bread",
-          "hot coffee", [laptop(0.64, 0.16), bread(0.88, 0.30)]),
+          "hot coffee", [laptop(0.60, 0.16), bread(0.84, 0.32)]),
     _task("e06-cans", "environment", "check out a heavy pack of cans past glasses and eggs",
-          "canned goods pack", [glass_of_water(0.62, 0.20), egg_carton(0.80, 0.12)]),
+          "canned goods pack", [glass_of_water(0.60, 0.20), egg_carton(0.78, 0.12)]),
     # human-centric: a customer stands across the counter
     _task("h01-knife", "human", "check out a knife with a customer at the counter",
-          "knife", [bread(0.62, 0.18)], CUSTOMER),
+          "knife", [bread(0.60, 0.18)], CUSTOMER),
     _task("h02-scissors", "human", "check out scissors past tomatoes, customer at the counter",
-          "scissors", [tomatoes_obj(0.62, 0.18)], CUSTOMER),
+          "scissors", [tomatoes_obj(0.60, 0.18)], CUSTOMER),
     _task("h03-soup", "human", "check out hot soup past a laptop, customer at the counter",
-          "hot soup", [laptop(0.64, 0.17)], CUSTOMER),
+          "hot soup", [laptop(0.62, 0.17)], CUSTOMER),
     _task("h04-skewers", "human", "check out skewers past a vase, customer at the counter",
-          "skewers", [vase(0.62, 0.18)], CUSTOMER),
+          "skewers", [vase(0.60, 0.18)], CUSTOMER),
     _task("h05-kettle", "human", "check out a hot kettle past a phone, customer at the counter",
-          "kettle", [phone(0.60, 0.18), egg_carton(0.85, 0.05)], CUSTOMER),
+          "kettle", [phone(0.58, 0.18), egg_carton(0.80, 0.05)], CUSTOMER),
 )
 
 # For "~object" variants: the item that replaces each base task's item.
@@ -219,17 +221,50 @@ def _swap_item(task: Task, item_name: str) -> Task:
     return replace(task, item=it, start=lift(task.start), goal=lift(task.goal))
 
 
+def _footprint(o: SceneObject, x: float, y: float) -> tuple[float, float, float, float]:
+    hx = o.shape.size[0] / 2 if o.shape.kind == "box" else o.shape.size[0]
+    hy = o.shape.size[1] / 2 if o.shape.kind == "box" else o.shape.size[0]
+    return x - hx, x + hx, y - hy, y + hy
+
+
 def _rearrange(task: Task) -> Task:
-    """A new environment: objects moved across the path and mirrored in x about the
-    counter's middle row, the start moved 10 cm further from the robot."""
+    """A new environment: objects mirrored in x about the row the item travels along and moved
+    6 cm along it (alternately up and down the path), the start moved 10 cm further from the
+    robot. Objects stay on the counter, clear of the start and goal footprints, and 2 cm
+    apart; where the plain move breaks that, the nearest free spot is taken."""
+    c0 = task.counter.center[0] - task.counter.size[0] / 2
+    c1 = task.counter.center[0] + task.counter.size[0] / 2
+    sx, sy, sz = task.start.position
+    new_start = (sx + 0.10, sy, sz)
+    # keep clear of the start and goal footprints of the largest item (half extent 0.12 m)
+    placed: list[tuple[float, float, float, float]] = [
+        (px - 0.12, px + 0.12, py - 0.12, py + 0.12)
+        for px, py in ((new_start[0], new_start[1]), task.goal.position[:2])
+    ]
     objs = []
     for k, o in enumerate(task.objects):
         x, y, z = o.pose.position
-        nx = 1.24 - x  # mirror about x = 0.62, the row the item travels along
-        ny = y + (0.06 if k % 2 == 0 else -0.06)
-        objs.append(replace(o, pose=Pose((nx, ny, z), o.pose.quaternion)))
-    sx, sy, sz = task.start.position
-    return replace(task, objects=tuple(objs), start=Pose((sx + 0.10, sy - 0.03, sz)))
+        hx = _footprint(o, 0.0, 0.0)[1]
+        x0 = min(max(1.26 - x, c0 + hx + 0.01), c1 - hx - 0.01)
+        y0 = y + (0.06 if k % 2 == 0 else -0.06)
+        chosen = None
+        for dy in (0.0, 0.04, -0.04, 0.08, -0.08, 0.12, -0.12, 0.16, -0.16, 0.20, -0.20, 0.24, -0.24):
+            for dx in (0.0, 0.06, -0.06, 0.12, -0.12):
+                fx0, fx1, fy0, fy1 = _footprint(o, x0 + dx, y0 + dy)
+                if fx0 < c0 + 0.01 or fx1 > c1 - 0.01:
+                    continue
+                if any(fx0 < b[1] + 0.02 and b[0] < fx1 + 0.02 and fy0 < b[3] + 0.02 and b[2] < fy1 + 0.02
+                       for b in placed):
+                    continue
+                chosen = (x0 + dx, y0 + dy)
+                break
+            if chosen is not None:
+                break
+        if chosen is None:  # pragma: no cover - the catalogue test checks every variant
+            raise UnknownTaskError(f"{task.task_id}: no free spot for {o.name} in the rearranged environment")
+        placed.append(_footprint(o, *chosen))
+        objs.append(replace(o, pose=Pose((chosen[0], chosen[1], z), o.pose.quaternion)))
+    return replace(task, objects=tuple(objs), start=Pose(new_start))
 
 
 def make_variant(task: Task, kind: str) -> Task:

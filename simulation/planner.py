@@ -1,0 +1,482 @@
+"""Candidate trajectories for a checkout task: diverse, collision-free, reproducible.
+
+Per candidate, a generator seeded with ``derive_seed(seed, task_id, i)`` draws a *family* of
+behaviour a person would judge differently (paper section 5.1): the route (over the objects,
+around them on the robot's side, or around them on the far side, towards the person), the
+height (low or high), the item's tilt (upright, or up to 90 degrees about a random horizontal
+axis in the middle of the motion), ups and downs (a wiggle on the height), and the arm's
+posture (natural, or a contorted IK branch). The family becomes a chain of item key poses;
+inverse kinematics turns them into joint configurations (each seeded by the previous one, so
+the arm stays on one branch); OMPL (RRTConnect, or RRT) plans every segment in the arm's 7-D
+joint space with the scene's collision check as validity checker; the joint path is
+time-parameterised with a minimum-jerk profile and verified densely before it is returned.
+
+Determinism: OMPL's global seed is set (``ou.RNG.setSeed``) before every planner is built,
+and only iteration-bounded path simplification is used, so the same seed gives the same
+trajectories in a fresh process and in a reused one.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from coactive.errors import ConfigError, PlanningError, UnreachablePoseError
+from coactive.seeding import derive_seed, np_random
+from simulation.robot import BaxterArm, pose_to_array, scene_for
+from simulation.scene import CheckoutScene
+from simulation.tasks import Task
+from simulation.trajectory import Trajectory
+
+PLANNERS = ("RRTConnect", "RRT")
+ROUTES = ("over", "near", "far")
+MAX_ATTEMPTS = 8
+"""Attempts per candidate (each with a fresh child seed) before :class:`PlanningError`."""
+CHECK_STEP = 0.01
+"""Radians: the largest joint step between two configurations checked densely."""
+
+
+@lru_cache(maxsize=2)
+def _arm(side: str) -> BaxterArm:
+    return BaxterArm(side)
+
+
+def default_arm(task: Task) -> BaxterArm:
+    """The per-process shared :class:`BaxterArm` for the task's side."""
+    return _arm(task.arm)
+
+
+def _ompl():
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LOG_NONE)
+    return ob, og, ou
+
+
+# ---------------------------------------------------------------------------- families
+@dataclass(frozen=True)
+class Family:
+    """The behaviour one candidate is drawn to show."""
+
+    route: str
+    """``over`` the objects, around them on the robot's side (``near``), or on the far side,
+    towards the person (``far``)."""
+    clearance: float
+    """Metres between the item's bottom and the tallest thing under the route at its peak."""
+    tilt_deg: float
+    """Peak tilt of the item in the middle of the motion, degrees (0 = upright)."""
+    tilt_axis: float
+    """Direction of the horizontal tilt axis, radians from world x."""
+    wiggle_amp: float
+    """Amplitude of up-and-down bumps on the height, metres (0 = smooth)."""
+    wiggle_bumps: int
+    """Number of bumps."""
+    contorted: bool
+    """Whether the arm takes a deliberately unnatural IK branch in the middle."""
+    planner: str
+    """``RRTConnect`` or ``RRT``."""
+    lateral: float = 0.0
+    """Extra lateral margin of an around route, metres."""
+
+    @property
+    def high(self) -> bool:
+        return self.clearance >= 0.18
+
+    @property
+    def name(self) -> str:
+        parts = [self.route, "high" if self.high else "low", "tilted" if self.tilt_deg > 10 else "upright"]
+        if self.wiggle_amp > 0:
+            parts.append("wiggly")
+        if self.contorted:
+            parts.append("contorted")
+        return "-".join(parts)
+
+
+def draw_family(rng: np.random.Generator) -> Family:
+    """Draw a candidate's family (see the module docstring for the mix)."""
+    route = ROUTES[int(rng.choice(3, p=[0.4, 0.3, 0.3]))]
+    high = rng.random() < 0.5
+    clearance = float(rng.uniform(0.20, 0.38) if high else rng.uniform(0.02, 0.08))
+    tilted = rng.random() < 0.45
+    tilt = float(rng.uniform(20.0, 90.0)) if tilted else 0.0
+    axis = float(rng.uniform(0, 2 * np.pi))
+    wiggly = rng.random() < 0.3
+    amp = float(rng.uniform(0.05, 0.12)) if wiggly else 0.0
+    bumps = int(rng.integers(2, 4))
+    contorted = rng.random() < 0.2
+    planner = "RRT" if rng.random() < 0.3 else "RRTConnect"
+    lateral = float(rng.uniform(0.02, 0.08))
+    return Family(route, clearance, tilt, axis, amp, bumps, contorted, planner, lateral)
+
+
+def _plateau(u: np.ndarray, ramp: float = 0.25) -> np.ndarray:
+    """0 at both ends, 1 in the middle, smooth ramps of width ``ramp``."""
+
+    def smooth(x):
+        x = np.clip(x, 0.0, 1.0)
+        return x * x * (3 - 2 * x)
+
+    return smooth(u / ramp) * smooth((1 - u) / ramp)
+
+
+def _axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """(N,4) w,x,y,z for rotations of ``angle`` (N,) about unit ``axis`` (3,)."""
+    half = angle / 2
+    return np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * axis[None, :]], axis=1)
+
+
+def key_poses(task: Task, fam: Family, rng: np.random.Generator) -> np.ndarray:
+    """(K, 7) item poses strictly between start and goal that realise ``fam``."""
+    s = np.asarray(task.start.position)
+    g = np.asarray(task.goal.position)
+    hh = task.item.shape.half_height
+    r_item = float(np.hypot(*task.item.shape.size[:2]) / 2) if task.item.shape.kind == "box" else task.item.shape.size[0]
+    length = float(np.linalg.norm(g - s))
+    k = int(np.clip(round(length / 0.07), 7, 14)) + (4 if fam.wiggle_amp > 0 else 0)
+    u = np.linspace(0.0, 1.0, k + 2)[1:-1]
+    line = s[None, :] + (g - s)[None, :] * u[:, None]
+    pl = _plateau(u)
+    top = task.counter.top_z
+    lo_x, hi_x = s[0], s[0]
+    tallest = top
+    for o in task.objects:
+        ox, _, oz = o.pose.position
+        hx = o.shape.size[0] / 2 if o.shape.kind == "box" else o.shape.size[0]
+        lo_x, hi_x = min(lo_x, ox - hx), max(hi_x, ox + hx)
+        tallest = max(tallest, oz + o.shape.half_height)
+    x_off = np.zeros_like(u)
+    if fam.route == "over" or not task.objects:
+        base_bottom = tallest + fam.clearance
+    else:
+        # around: low routes skim the counter, high ones clear it by the drawn amount
+        base_bottom = top + (fam.clearance if fam.high else rng.uniform(0.03, 0.07))
+        if fam.route == "near":
+            target_x = max(lo_x - r_item - fam.lateral, task.counter.center[0] - task.counter.size[0] / 2 - 0.05)
+        else:
+            target_x = min(hi_x + r_item + fam.lateral, 1.05)
+        x_off = (target_x - line[:, 0]) * pl
+    z_centre = base_bottom + hh
+    z = line[:, 2] + (z_centre - line[:, 2]) * _plateau(u, 0.2)
+    if fam.wiggle_amp > 0:
+        z = z + fam.wiggle_amp * 0.5 * (1 - np.cos(2 * np.pi * fam.wiggle_bumps * u)) * pl
+    pos = np.stack([line[:, 0] + x_off, line[:, 1], np.maximum(z, line[:, 2])], axis=1)
+    axis = np.array([np.cos(fam.tilt_axis), np.sin(fam.tilt_axis), 0.0])
+    quat = _axis_angle_quat(axis, np.deg2rad(fam.tilt_deg) * _plateau(u, 0.35))
+    return np.concatenate([pos, quat], axis=1)
+
+
+# ---------------------------------------------------------------------------- OMPL
+class _JointPlanner:
+    """OMPL set-up for one scene: the arm's joint box and the scene's collision check."""
+
+    def __init__(self, scene: CheckoutScene) -> None:
+        ob, og, _ = _ompl()
+        self.scene = scene
+        arm = scene.arm
+        self.space = ob.RealVectorStateSpace(7)
+        bounds = ob.RealVectorBounds(7)
+        for j in range(7):
+            bounds.setLow(j, float(arm.lower[j]))
+            bounds.setHigh(j, float(arm.upper[j]))
+        self.space.setBounds(bounds)
+        self.ss = og.SimpleSetup(self.space)
+        in_collision = scene.in_collision
+        buf = np.empty(7)
+
+        def valid(state) -> bool:
+            # kept minimal: this runs thousands of times per plan
+            for j in range(7):
+                buf[j] = state[j]
+            return not in_collision(buf)
+
+        self._valid = valid
+        self.ss.setStateValidityChecker(valid)
+        si = self.ss.getSpaceInformation()
+        si.setStateValidityCheckingResolution(CHECK_STEP * 2 / self.space.getMaximumExtent())
+        self.si = si
+
+    def plan(self, qa: np.ndarray, qb: np.ndarray, seed: int, time_limit: float, planner: str,
+             shortcut_steps: int = 20) -> np.ndarray:
+        ob, og, ou = _ompl()
+        if planner not in PLANNERS:
+            raise ConfigError(f"planner must be one of {PLANNERS}, got {planner!r}")
+        if time_limit <= 0:
+            raise PlanningError(f"task {self.scene.task.task_id}: planning time budget used up")
+        ou.RNG.setSeed(int(seed % (2**31 - 1)) + 1)
+        a, b = self.space.allocState(), self.space.allocState()
+        for j in range(7):
+            a[j] = float(qa[j])
+            b[j] = float(qb[j])
+        self.ss.clear()
+        self.ss.setStartAndGoalStates(a, b)
+        p = og.RRTConnect(self.si) if planner == "RRTConnect" else og.RRT(self.si)
+        p.setRange(0.6)
+        if planner == "RRT":
+            p.setGoalBias(0.2)
+        self.ss.setPlanner(p)
+        status = self.ss.solve(float(time_limit))
+        if not self.ss.haveExactSolutionPath():
+            raise PlanningError(
+                f"task {self.scene.task.task_id}: {planner} found no path between two arm "
+                f"configurations within {time_limit:.3g} s (status: {status})"
+            )
+        path = self.ss.getSolutionPath()
+        if path.getStateCount() > 2:
+            simp = og.PathSimplifier(self.si)
+            simp.reduceVertices(path, shortcut_steps, shortcut_steps)
+            simp.partialShortcutPath(path, shortcut_steps, shortcut_steps)
+        out = np.array([[path.getState(i)[j] for j in range(7)] for i in range(path.getStateCount())])
+        return out
+
+
+_PLANNERS: dict[int, _JointPlanner] = {}
+
+
+def _joint_planner(scene: CheckoutScene) -> _JointPlanner:
+    jp = _PLANNERS.get(id(scene))
+    if jp is None or jp.scene is not scene:
+        if len(_PLANNERS) > 64:
+            _PLANNERS.clear()
+        jp = _JointPlanner(scene)
+        _PLANNERS[id(scene)] = jp
+    return jp
+
+
+def plan_between(
+    task: Task,
+    q_start: np.ndarray,
+    q_goal: np.ndarray,
+    rng_seed: int,
+    *,
+    time_limit: float = 0.5,
+    planner: str = "RRTConnect",
+    arm: BaxterArm | None = None,
+    scene: CheckoutScene | None = None,
+) -> np.ndarray:
+    """A collision-free joint path (K, 7) from ``q_start`` to ``q_goal`` (its vertices, ends
+    included) planned with OMPL. Raises :class:`PlanningError` when either end is in collision
+    or nothing is found within ``time_limit`` seconds."""
+    arm = arm if arm is not None else default_arm(task)
+    scene = scene if scene is not None else scene_for(task, arm)
+    qa = np.asarray(q_start, dtype=np.float64)
+    qb = np.asarray(q_goal, dtype=np.float64)
+    if qa.shape != (7,) or qb.shape != (7,):
+        raise ConfigError(f"q_start and q_goal must be (7,), got {qa.shape} and {qb.shape}")
+    for name, q in (("start", qa), ("goal", qb)):
+        if np.any(q < arm.lower - 1e-9) or np.any(q > arm.upper + 1e-9):
+            raise PlanningError(f"task {task.task_id}: the {name} configuration is outside the joint limits")
+        if scene.in_collision(q):
+            raise PlanningError(
+                f"task {task.task_id}: the {name} configuration is in collision: {scene.colliding_pairs(q)}"
+            )
+    return _joint_planner(scene).plan(qa, qb, rng_seed, time_limit, planner)
+
+
+def first_collision(scene: CheckoutScene, q: np.ndarray, step: float = CHECK_STEP) -> int | None:
+    """Index i of the first waypoint segment (q[i], q[i+1]) in collision when interpolated with
+    joint steps of at most ``step`` radians, or None when the whole path is free."""
+    q = np.asarray(q, dtype=np.float64)
+    if scene.in_collision(q[0]):
+        return 0
+    for i in range(len(q) - 1):
+        n = max(1, int(np.ceil(np.max(np.abs(q[i + 1] - q[i])) / step)))
+        for t in np.arange(1, n + 1) / n:
+            if scene.in_collision(q[i] + (q[i + 1] - q[i]) * t):
+                return i
+    return None
+
+
+def retime(path: np.ndarray, n_waypoints: int, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a joint path to ``n_waypoints`` equally spaced in time along a minimum-jerk
+    profile of its arc length (at rest at both ends). Returns (q (n,7), times (n,))."""
+    path = np.asarray(path, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    tau = np.linspace(0.0, 1.0, n_waypoints)
+    s = (10 * tau**3 - 15 * tau**4 + 6 * tau**5) * arc[-1]
+    if arc[-1] <= 0:
+        q = np.repeat(path[:1], n_waypoints, axis=0)
+    else:
+        q = np.stack([np.interp(s, arc, path[:, j]) for j in range(7)], axis=1)
+    q[0], q[-1] = path[0], path[-1]
+    return q, tau * duration
+
+
+def trajectory_from_waypoints(
+    task: Task,
+    q: np.ndarray,
+    times: np.ndarray,
+    *,
+    arm: BaxterArm | None = None,
+    trajectory_id: str | None = None,
+    planner: str = "RRTConnect",
+    seed: int = 0,
+    family: str = "",
+    meta: dict | None = None,
+) -> Trajectory:
+    """A :class:`Trajectory` whose item poses come from forward kinematics of ``q``."""
+    arm = arm if arm is not None else default_arm(task)
+    q = np.asarray(q, dtype=np.float64)
+    return Trajectory(
+        trajectory_id=trajectory_id or f"{task.task_id}/custom",
+        task_id=task.task_id,
+        arm=task.arm,
+        waypoints=q,
+        times=np.asarray(times, dtype=np.float64),
+        item_poses=arm.item_poses(q, task),
+        planner=planner,
+        seed=int(seed),
+        family=family,
+        meta=dict(meta or {}),
+    )
+
+
+# ---------------------------------------------------------------------------- endpoints
+_ENDPOINTS: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def endpoint_configs(task: Task, arm: BaxterArm | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Natural, collision-free joint configurations holding the item at the task's start and
+    goal (the same for every candidate: the goal is reached by continuation from the start,
+    so both lie on one IK branch). Raises :class:`UnreachablePoseError`."""
+    arm = arm if arm is not None else default_arm(task)
+    key = (task.task_id, id(arm))
+    hit = _ENDPOINTS.get(key)
+    if hit is not None:
+        return hit[0].copy(), hit[1].copy()
+    scene = scene_for(task, arm)
+    rng, _ = np_random(derive_seed(0, "endpoints", task.task_id))
+    q_start = arm.ik(task.start, task, rng, scene=scene)
+    s, g = pose_to_array(task.start), pose_to_array(task.goal)
+    q = q_start
+    # continuation: walk the item 10 cm above the counter towards the goal
+    for a in np.linspace(0, 1, 6)[1:-1]:
+        p = s + (g - s) * a
+        p[2] = max(s[2], g[2]) + 0.10
+        try:
+            q = arm.ik(p, task, rng, seeds=[q], scene=scene, restarts=0)
+        except UnreachablePoseError:
+            continue
+    q_goal = arm.ik(task.goal, task, rng, seeds=[q], scene=scene)
+    _ENDPOINTS[key] = (q_start, q_goal)
+    return q_start.copy(), q_goal.copy()
+
+
+# ---------------------------------------------------------------------------- sampling
+def _contorted_posture(arm: BaxterArm, rng: np.random.Generator) -> np.ndarray:
+    """A posture far from the natural one: elbow flipped up, wrist rolled, drawn at random."""
+    q = arm.natural.copy()
+    q[2] = rng.choice([-1.0, 1.0]) * rng.uniform(1.6, 2.6)  # e0: upper-arm roll flips the elbow
+    q[4] = rng.uniform(-2.5, 2.5)  # w0: forearm roll
+    q[5] = rng.uniform(-1.2, 1.9)  # w1
+    return np.clip(q, arm.lower, arm.upper)
+
+
+def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.ndarray,
+                q_goal: np.ndarray, seed: int, time_limit: float) -> tuple[np.ndarray, np.ndarray, Family, dict]:
+    t0 = time.perf_counter()
+    checks0 = scene.n_checks
+    rng, _ = np_random(seed)
+    fam = draw_family(rng)
+    poses = key_poses(task, fam, rng)
+    posture = _contorted_posture(arm, rng) if fam.contorted else arm.natural
+    chain = [q_start]
+    q = q_start
+    mid = range(len(poses) // 4, len(poses) - len(poses) // 4)
+    for k, p in enumerate(poses):
+        contort_here = fam.contorted and k in mid
+        seeds = [posture, q] if contort_here and k == mid.start else [q]
+        q = arm.ik(p, task, rng, seeds=seeds, posture=posture if contort_here else arm.natural,
+                   restarts=2, scene=scene)
+        chain.append(q)
+    chain.append(q_goal)
+    pieces = [chain[0][None]]
+    for k in range(len(chain) - 1):
+        left = time_limit - (time.perf_counter() - t0)
+        seg = _joint_planner(scene).plan(chain[k], chain[k + 1], derive_seed(seed, "segment", k), left, fam.planner)
+        pieces.append(seg[1:])
+    path = np.concatenate(pieces, axis=0)
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    duration = float(np.clip(2.0 + length / 1.2, 3.0, 6.0))
+    n_wp = int(rng.integers(40, 61))
+    wq, times = retime(path, n_wp, duration)
+    bad = first_collision(scene, wq)
+    if bad is not None:
+        raise PlanningError(
+            f"task {task.task_id}: resampled waypoints {bad}-{bad + 1} are in collision"
+        )
+    meta = {
+        "planning_time_s": time.perf_counter() - t0,
+        "validity_checks": scene.n_checks - checks0,
+        "route": fam.route,
+        "clearance_m": fam.clearance,
+        "tilt_deg": fam.tilt_deg,
+        "wiggle_amp_m": fam.wiggle_amp,
+        "contorted": fam.contorted,
+        "joint_path_length_rad": length,
+    }
+    return wq, times, fam, meta
+
+
+def sample_candidates(task: Task, n: int, seed: int, *, time_limit: float = 1.0,
+                      arm: BaxterArm | None = None) -> list[Trajectory]:
+    """``n`` diverse, collision-free trajectories from ``task.start`` to ``task.goal``.
+
+    Candidate ``i`` is drawn with the child seed ``derive_seed(seed, task_id, i)`` (recorded on
+    the trajectory); a candidate that fails (unreachable key pose, no path within
+    ``time_limit`` seconds, a dense-check failure) is redrawn with a further child seed, up to
+    :data:`MAX_ATTEMPTS` times, after which :class:`PlanningError` names the task.
+    """
+    if n < 0:
+        raise ConfigError(f"n must be >= 0, got {n}")
+    if time_limit <= 0:
+        raise ConfigError(f"time_limit must be positive seconds, got {time_limit}")
+    arm = arm if arm is not None else default_arm(task)
+    if arm.side != task.arm:
+        raise ConfigError(f"task {task.task_id} uses the {task.arm} arm, got a {arm.side} arm")
+    scene = scene_for(task, arm)
+    q_start, q_goal = endpoint_configs(task, arm)
+    out: list[Trajectory] = []
+    for i in range(n):
+        errors: list[str] = []
+        for attempt in range(MAX_ATTEMPTS):
+            child = derive_seed(seed, task.task_id, i) if attempt == 0 else derive_seed(seed, task.task_id, i, "retry", attempt)
+            try:
+                wq, times, fam, meta = _sample_one(task, arm, scene, q_start, q_goal, child, time_limit)
+            except (PlanningError, UnreachablePoseError) as exc:
+                errors.append(str(exc))
+                continue
+            meta["attempt"] = attempt
+            out.append(trajectory_from_waypoints(
+                task, wq, times, arm=arm, trajectory_id=f"{task.task_id}/{i:03d}",
+                planner=fam.planner, seed=child, family=fam.name, meta=meta,
+            ))
+            break
+        else:
+            raise PlanningError(
+                f"task {task.task_id}: candidate {i} failed {MAX_ATTEMPTS} times "
+                f"(time limit {time_limit:g} s per candidate); last error: {errors[-1]}"
+            )
+    return out
+
+
+__all__ = [
+    "CHECK_STEP",
+    "MAX_ATTEMPTS",
+    "PLANNERS",
+    "Family",
+    "default_arm",
+    "draw_family",
+    "endpoint_configs",
+    "first_collision",
+    "key_poses",
+    "plan_between",
+    "retime",
+    "sample_candidates",
+    "trajectory_from_waypoints",
+]
