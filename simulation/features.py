@@ -41,9 +41,9 @@ Within-group order, and the choices where the paper is ambiguous
 phi_O (144), ``[p, q, f]`` C order (p: attribute of o_k, q: attribute of the item,
 f: dx, dy, dz, below). An edge (y_j, o_k) exists when the item's minimum distance to o_k is
 below ``threshold`` (default 0.15 m) or o_k lies below the item; :func:`featurize` takes that
-distance as the length of the minimum-distance vector (in contact: the penetration depth). dx, dy, dz are the world-axis
-components of the minimum-distance vector from the item to o_k (its nearest points), so a
-negative dz means the object is lower than the item.
+distance as the length of the minimum-distance vector (in contact: the penetration depth).
+dx, dy, dz are the world-axis components of the minimum-distance vector from the item to o_k
+(its nearest points), so a negative dz means the object is lower than the item.
 
 Object-environment (20): for part i in 0..2, columns ``4 i + (0..3)`` are the minimum over the
 part of (vertical clearance to the surface below, horizontal clearance to the surrounding
@@ -164,8 +164,14 @@ def _part_psd(x: np.ndarray) -> np.ndarray:
     per = xp.shape[-1]
     nperseg = max(4, per // 2)
     _, psd = welch(
-        xp, fs=1.0, window="hann", nperseg=nperseg, noverlap=nperseg // 2,
-        detrend="linear", scaling="density", axis=-1,
+        xp,
+        fs=1.0,
+        window="hann",
+        nperseg=nperseg,
+        noverlap=nperseg // 2,
+        detrend="linear",
+        scaling="density",
+        axis=-1,
     )
     return psd
 
@@ -215,7 +221,9 @@ def object_object_features(
             f"distances, got {v.shape} and {bl.shape}"
         )
     if oa.shape != (k, N_ATTR) or ia.shape != (N_ATTR,):
-        raise ConfigError(f"obj_attr must be ({k}, {N_ATTR}), item_attr ({N_ATTR},); got {oa.shape}, {ia.shape}")
+        raise ConfigError(
+            f"obj_attr must be ({k}, {N_ATTR}), item_attr ({N_ATTR},); got {oa.shape}, {ia.shape}"
+        )
     if t == 0 or k == 0:
         return np.zeros((b, PHI_O_DIM))
     v = np.clip(np.nan_to_num(v, nan=0.0, posinf=D_MAX, neginf=-D_MAX), -D_MAX, D_MAX)
@@ -233,8 +241,15 @@ def object_environment_features(
 ) -> np.ndarray:
     """Object-environment features (B, 20) from (B, T) distance signals in metres (paper 4.2)."""
     sig = np.stack(
-        [_as_float(n, a, 2) for n, a in
-         (("vertical", vertical), ("horizontal", horizontal), ("counter", counter), ("goal", goal))],
+        [
+            _as_float(n, a, 2)
+            for n, a in (
+                ("vertical", vertical),
+                ("horizontal", horizontal),
+                ("counter", counter),
+                ("goal", goal),
+            )
+        ],
         axis=1,
     )  # (B, 4, T)
     sig = _clip_distance(sig)
@@ -246,14 +261,22 @@ def object_environment_features(
     from scipy.signal import spectrogram
 
     _, _, sxx = spectrogram(
-        sig[:, 0], fs=1.0, window="hann", nperseg=per, noverlap=0, detrend="linear",
-        scaling="density", axis=-1,
+        sig[:, 0],
+        fs=1.0,
+        window="hann",
+        nperseg=per,
+        noverlap=0,
+        detrend="linear",
+        scaling="density",
+        axis=-1,
     )  # (B, F, 3)
     lo, hi = _band_means(np.moveaxis(sxx, -1, -2))  # (B, 3) each
     cells = _log_psd(np.concatenate([lo, hi], axis=1))
     out = np.concatenate([part_mins, means, cells], axis=1)
     if out.shape[1] != OBJ_ENV_DIM:  # pragma: no cover - layout guard
-        raise ConfigError(f"object-environment produced {out.shape[1]} features, expected {OBJ_ENV_DIM}")
+        raise ConfigError(
+            f"object-environment produced {out.shape[1]} features, expected {OBJ_ENV_DIM}"
+        )
     return out
 
 
@@ -276,20 +299,31 @@ def object_trajectory_features(item_poses: np.ndarray) -> np.ndarray:
     per_part = np.concatenate([part_cos[..., None], bands], axis=-1).reshape(b, 9 * N_PARTS)
     out = np.concatenate([per_part, dev.max(axis=-1, keepdims=True)], axis=1)
     if out.shape[1] != OBJ_TRAJ_DIM:  # pragma: no cover - layout guard
-        raise ConfigError(f"object-trajectory produced {out.shape[1]} features, expected {OBJ_TRAJ_DIM}")
+        raise ConfigError(
+            f"object-trajectory produced {out.shape[1]} features, expected {OBJ_TRAJ_DIM}"
+        )
     return out
 
 
 def robot_arm_features(
-    shoulder: np.ndarray, elbow: np.ndarray, wrist: np.ndarray, ee: np.ndarray, *, side: str = "left"
+    shoulder: np.ndarray,
+    elbow: np.ndarray,
+    wrist: np.ndarray,
+    ee: np.ndarray,
+    *,
+    side: str = "left",
 ) -> np.ndarray:
     """Robot arm configuration features (B, 27) from landmark positions (B, T, 3) in the world
     frame, sampled uniformly in time (paper 4.2; see the module docstring for the reading)."""
-    arrays = [_as_float(n, a, 3) for n, a in
-              (("shoulder", shoulder), ("elbow", elbow), ("wrist", wrist), ("ee", ee))]
+    arrays = [
+        _as_float(n, a, 3)
+        for n, a in (("shoulder", shoulder), ("elbow", elbow), ("wrist", wrist), ("ee", ee))
+    ]
     shp = arrays[0].shape
     if shp[-1] != 3 or any(a.shape != shp for a in arrays):
-        raise ConfigError(f"shoulder, elbow, wrist, ee must all be (B, T, 3), got {[a.shape for a in arrays]}")
+        raise ConfigError(
+            f"shoulder, elbow, wrist, ee must all be (B, T, 3), got {[a.shape for a in arrays]}"
+        )
     sh, el, wr, e = arrays
     b, t, _ = shp
     _check_parts(t, "robot_arm_features")
@@ -320,7 +354,9 @@ def feature_names() -> tuple[str, ...]:
     names += [f"env/spec_vertical/{band}/p{i}" for band in ("low", "high") for i in range(N_PARTS)]
     for i in range(N_PARTS):
         names.append(f"obj/p{i}/cos_max_dev")
-        names += [f"obj/p{i}/psd_{s}_{band}" for s in ("x", "y", "z", "dev") for band in ("low", "high")]
+        names += [
+            f"obj/p{i}/psd_{s}_{band}" for s in ("x", "y", "z", "dev") for band in ("low", "high")
+        ]
     names.append("obj/max_dev")
     for i in range(N_PARTS):
         names += [f"arm/p{i}/{m}_{c}" for m in ("max", "min") for c in ("r", "theta", "z")]
@@ -331,7 +367,9 @@ def feature_names() -> tuple[str, ...]:
 
 
 # ---------------------------------------------------------------------------- resampling
-def resample(trajectories: Sequence[Trajectory], n_samples: int = N_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+def resample(
+    trajectories: Sequence[Trajectory], n_samples: int = N_SAMPLES
+) -> tuple[np.ndarray, np.ndarray]:
     """Joint waypoints (B, n, 7) and item poses (B, n, 7) at ``n`` instants uniform in time.
 
     Vectorised over ragged trajectories: each one's normalised time is offset by its index so
@@ -362,7 +400,9 @@ def resample(trajectories: Sequence[Trajectory], n_samples: int = N_SAMPLES) -> 
     quat = qa * (1 - w) + qb * w
     quat /= np.maximum(np.linalg.norm(quat, axis=1, keepdims=True), 1e-12)
     b = len(trajectories)
-    return q_out.reshape(b, n_samples, 7), np.concatenate([pos, quat], axis=1).reshape(b, n_samples, 7)
+    return q_out.reshape(b, n_samples, 7), np.concatenate([pos, quat], axis=1).reshape(
+        b, n_samples, 7
+    )
 
 
 # ---------------------------------------------------------------------------- records
@@ -436,9 +476,14 @@ def featurize(
     _check_parts(n_samples, "featurize")
     for tr in trajectories:
         if tr.task_id != task.task_id:
-            raise ConfigError(f"trajectory {tr.trajectory_id} is for task {tr.task_id}, not {task.task_id}")
+            raise ConfigError(
+                f"trajectory {tr.trajectory_id} is for task {tr.task_id}, not {task.task_id}"
+            )
         if tr.arm != task.arm:
-            raise ConfigError(f"trajectory {tr.trajectory_id} uses the {tr.arm} arm; task {task.task_id} uses {task.arm}")
+            raise ConfigError(
+                f"trajectory {tr.trajectory_id} uses the {tr.arm} arm; "
+                f"task {task.task_id} uses {task.arm}"
+            )
     if arm is None:
         from simulation.robot import BaxterArm
 
@@ -478,8 +523,11 @@ def featurize(
     )
     obj = object_trajectory_features(poses)
     rob = robot_arm_features(
-        per_traj(frames.shoulder), per_traj(frames.elbow), per_traj(frames.wrist),
-        per_traj(frames.gripper), side=task.arm,
+        per_traj(frames.shoulder),
+        per_traj(frames.elbow),
+        per_traj(frames.wrist),
+        per_traj(frames.gripper),
+        side=task.arm,
     )
     phi = np.concatenate([phi_o, env, obj, rob], axis=1)
     return FeatureSet(
@@ -492,8 +540,12 @@ def featurize(
 
 
 def featurize_one(
-    task: Task, trajectory: Trajectory, *, arm: BaxterArm | None = None,
-    scene: CheckoutScene | None = None, n_samples: int = N_SAMPLES,
+    task: Task,
+    trajectory: Trajectory,
+    *,
+    arm: BaxterArm | None = None,
+    scene: CheckoutScene | None = None,
+    n_samples: int = N_SAMPLES,
     threshold: float = EDGE_THRESHOLD,
 ) -> np.ndarray:
     """phi (219,) of one trajectory."""

@@ -26,9 +26,21 @@ def _candidates(task, arm, n: int, seed: int):
         a, b = g.uniform(arm.lower, arm.upper), g.uniform(arm.lower, arm.upper)
         m = 30 + (i % 41)
         s = np.linspace(0.0, 1.0, m)[:, None]
-        q = np.clip(a * (1 - s) + b * s + 0.2 * np.sin(np.pi * s) * g.normal(size=7), arm.lower, arm.upper)
-        out.append(Trajectory(f"{task.task_id}/{i}", task.task_id, task.arm, q,
-                              np.linspace(0.0, 3.0 + i % 3, m), arm.item_poses(q, task), "RRT", seed))
+        q = np.clip(
+            a * (1 - s) + b * s + 0.2 * np.sin(np.pi * s) * g.normal(size=7), arm.lower, arm.upper
+        )
+        out.append(
+            Trajectory(
+                f"{task.task_id}/{i}",
+                task.task_id,
+                task.arm,
+                q,
+                np.linspace(0.0, 3.0 + i % 3, m),
+                arm.item_poses(q, task),
+                "RRT",
+                seed,
+            )
+        )
     return out
 
 
@@ -49,15 +61,29 @@ def _signal_features_one_call_per_signal(poses: np.ndarray, vertical: np.ndarray
         col = 0
         for p in range(3):
             for sig in signals:
-                _, psd = welch(sig[p * per:(p + 1) * per], fs=1.0, window="hann", nperseg=nperseg,
-                               noverlap=nperseg // 2, detrend="linear", scaling="density")
+                _, psd = welch(
+                    sig[p * per : (p + 1) * per],
+                    fs=1.0,
+                    window="hann",
+                    nperseg=nperseg,
+                    noverlap=nperseg // 2,
+                    detrend="linear",
+                    scaling="density",
+                )
                 nondc = psd[1:]
                 half = (nondc.size + 1) // 2
                 out[i, col] = np.log1p(max(nondc[:half].mean(), 0.0) / PSD_REF)
                 out[i, col + 1] = np.log1p(max(nondc[half:].mean(), 0.0) / PSD_REF)
                 col += 2
-        _, _, sxx = spectrogram(vertical[i], fs=1.0, window="hann", nperseg=per, noverlap=0,
-                                detrend="linear", scaling="density")
+        _, _, sxx = spectrogram(
+            vertical[i],
+            fs=1.0,
+            window="hann",
+            nperseg=per,
+            noverlap=0,
+            detrend="linear",
+            scaling="density",
+        )
         nondc = sxx[1:]
         half = (nondc.shape[0] + 1) // 2
         cells = np.concatenate([nondc[:half].mean(axis=0), nondc[half:].mean(axis=0)])
@@ -87,13 +113,18 @@ def run() -> list[BenchResult]:
     featurize(task, trajs[:2], arm=arm, scene=scene)  # warm imports
 
     batched_s = timeit(lambda: featurize(task, trajs, arm=arm, scene=scene), min_time=2.0)
-    single_s = timeit(lambda: [featurize_one(task, tr, arm=arm, scene=scene) for tr in trajs], min_time=2.0)
+    single_s = timeit(
+        lambda: [featurize_one(task, tr, arm=arm, scene=scene) for tr in trajs], min_time=2.0
+    )
     batched_rate, single_rate = N_TRAJ / batched_s, N_TRAJ / single_s
     ratio = batched_rate / single_rate
 
     _, poses = resample(trajs)
     vertical = scene.vertical_clearance(poses.reshape(-1, 7)).reshape(poses.shape[0], -1)
-    a, b = _signal_features_batched(poses, vertical), _signal_features_one_call_per_signal(poses, vertical)
+    a, b = (
+        _signal_features_batched(poses, vertical),
+        _signal_features_one_call_per_signal(poses, vertical),
+    )
     if not np.allclose(a, b, rtol=1e-6, atol=1e-5):
         raise RuntimeError("batched and per-signal spectral features disagree")
     sig_batched = timeit(lambda: _signal_features_batched(poses, vertical), min_time=1.0)
@@ -103,20 +134,33 @@ def run() -> list[BenchResult]:
     per_task_s = batched_s
     return [
         BenchResult(
-            "featurize, batched per task", batched_rate, "traj/s/core",
-            baseline_name="one at a time", baseline_value=single_rate, ratio=ratio,
-            target="batched faster than one at a time", met=ratio > 1.0,
+            "featurize, batched per task",
+            batched_rate,
+            "traj/s/core",
+            baseline_name="one at a time",
+            baseline_value=single_rate,
+            ratio=ratio,
+            target="batched faster than one at a time",
+            met=ratio > 1.0,
             note=f"{N_TRAJ} candidates of {TASK_ID}, {1e3 * batched_s / N_TRAJ:.2f} ms/traj",
         ),
         BenchResult(
-            "featurize, paper scale on one core", 16 * per_task_s, "s",
-            target="16 x 80 well within 30 s (features only)", met=16 * per_task_s < 10.0,
+            "featurize, paper scale on one core",
+            16 * per_task_s,
+            "s",
+            target="16 x 80 well within 30 s (features only)",
+            met=16 * per_task_s < 10.0,
             note="16 tasks x 80 candidates, extrapolated from one task",
         ),
         BenchResult(
-            "spectral features, one batched scipy call", N_TRAJ / sig_batched, "traj/s",
-            baseline_name="one scipy call per signal", baseline_value=N_TRAJ / sig_single,
-            ratio=sig_ratio, target="ratio >= 30", met=sig_ratio >= 30.0,
+            "spectral features, one batched scipy call",
+            N_TRAJ / sig_batched,
+            "traj/s",
+            baseline_name="one scipy call per signal",
+            baseline_value=N_TRAJ / sig_single,
+            ratio=sig_ratio,
+            target="ratio >= 30",
+            met=sig_ratio >= 30.0,
             note=f"{N_TRAJ} trajectories x (4 signals x 3 parts + 1 spectrogram)",
         ),
     ]

@@ -51,11 +51,16 @@ def test_dimensions_of_every_group(rng):
     b, k = 5, 3
     vec = rng.normal(size=(b, T, k, 3)) * 0.1
     oo = F.object_object_features(
-        vec, np.linalg.norm(vec, axis=-1), rng.random((b, T, k)) < 0.2,
-        rng.integers(0, 2, (k, 6)), rng.integers(0, 2, 6),
+        vec,
+        np.linalg.norm(vec, axis=-1),
+        rng.random((b, T, k)) < 0.2,
+        rng.integers(0, 2, (k, 6)),
+        rng.integers(0, 2, 6),
     )
     env = F.object_environment_features(*(rng.random((b, T)) for _ in range(4)))
-    obj = F.object_trajectory_features(_poses(rng.normal(size=(b, T, 3)), rng.normal(size=(b, T, 4))))
+    obj = F.object_trajectory_features(
+        _poses(rng.normal(size=(b, T, 3)), rng.normal(size=(b, T, 4)))
+    )
     arm = F.robot_arm_features(*(rng.normal(size=(b, T, 3)) for _ in range(4)))
     assert oo.shape == (b, PHI_O_DIM) == (b, 144)
     assert env.shape == (b, OBJ_ENV_DIM) == (b, 20)
@@ -66,8 +71,12 @@ def test_dimensions_of_every_group(rng):
     names = F.feature_names()
     assert len(names) == PHI_DIM and len(set(names)) == PHI_DIM
     # the names fall in the groups that the layout declares
-    prefixes = {"object-object": "oo/", "object-environment": "env/",
-                "object-trajectory": "obj/", "robot-arm": "arm/"}
+    prefixes = {
+        "object-object": "oo/",
+        "object-environment": "env/",
+        "object-trajectory": "obj/",
+        "robot-arm": "arm/",
+    }
     for g, sl in FEATURE_GROUPS.items():
         assert all(n.startswith(prefixes[g]) for n in names[sl]), g
 
@@ -139,13 +148,15 @@ def test_grazing_an_edge_shows_in_the_high_band_of_the_vertical_spectrogram():
     smooth = 0.02 + 0.28 * (1 - S) ** 2
     zeros = np.zeros(T)
     out = F.object_environment_features(
-        np.stack([smooth, steep]), np.stack([zeros, zeros]) + 0.2,
-        np.stack([zeros, zeros]) + 0.1, np.stack([zeros, zeros]) + 0.3,
+        np.stack([smooth, steep]),
+        np.stack([zeros, zeros]) + 0.2,
+        np.stack([zeros, zeros]) + 0.1,
+        np.stack([zeros, zeros]) + 0.3,
     )
     high_middle = 14 + 3 + 1  # (high band, part 1): the part holding the step
     assert out[1, high_middle] > out[0, high_middle] + 2.0
     # per-part minima and means are the plain statistics of the signals
-    np.testing.assert_allclose(out[1, [0, 4, 8]], [0.30, steep[PER:2 * PER].min(), 0.02])
+    np.testing.assert_allclose(out[1, [0, 4, 8]], [0.30, steep[PER : 2 * PER].min(), 0.02])
     np.testing.assert_allclose(out[0, [1, 2, 3]], [0.2, 0.1, 0.3])
     assert out[1, 12] == pytest.approx(0.2) and out[1, 13] == pytest.approx(steep.mean())
 
@@ -153,7 +164,7 @@ def test_grazing_an_edge_shows_in_the_high_band_of_the_vertical_spectrogram():
 def test_batched_signal_features_equal_one_at_a_time(rng):
     poses = _poses(rng.normal(size=(6, T, 3)) * 0.1, rng.normal(size=(6, T, 4)))
     batched = F.object_trajectory_features(poses)
-    single = np.concatenate([F.object_trajectory_features(poses[i:i + 1]) for i in range(6)])
+    single = np.concatenate([F.object_trajectory_features(poses[i : i + 1]) for i in range(6)])
     np.testing.assert_allclose(batched, single, rtol=1e-12, atol=1e-12)
 
 
@@ -166,7 +177,7 @@ def test_heavy_item_over_fragile_object_sets_the_below_feature():
     vec = np.zeros((b, T, k, 3))
     vec[..., 2] = -0.4  # objects far below
     below = np.zeros((b, T, k), dtype=bool)
-    below[0, PER:2 * PER, 0] = True  # trajectory 0 passes over the fragile object in part 1
+    below[0, PER : 2 * PER, 0] = True  # trajectory 0 passes over the fragile object in part 1
     out = F.object_object_features(vec, np.linalg.norm(vec, axis=-1), below, obj_attr, item_attr)
     i_below = _oo_index("fragile", "heavy", "below")
     assert out[0, i_below] == pytest.approx(1 / 3)
@@ -182,8 +193,11 @@ def test_near_objects_make_edges_and_far_ones_do_not():
     vec = np.zeros((1, T, 1, 3))
     vec[0, :, 0, 0] = np.where(S < 0.5, 0.05, 0.5)  # near for the first half, then far
     out = F.object_object_features(
-        vec, np.linalg.norm(vec, axis=-1), np.zeros((1, T, 1), bool),
-        np.array([attribute_vector(["sharp"])]), np.array(attribute_vector(["liquid"])),
+        vec,
+        np.linalg.norm(vec, axis=-1),
+        np.zeros((1, T, 1), bool),
+        np.array([attribute_vector(["sharp"])]),
+        np.array(attribute_vector(["liquid"])),
     )
     near = (S < 0.5).sum()
     assert out[0, _oo_index("sharp", "liquid", "dx")] == pytest.approx(0.05 * near / T)
@@ -192,8 +206,11 @@ def test_near_objects_make_edges_and_far_ones_do_not():
 
 def test_no_objects_give_zero_phi_o():
     out = F.object_object_features(
-        np.zeros((3, T, 0, 3)), np.zeros((3, T, 0)), np.zeros((3, T, 0), bool),
-        np.zeros((0, 6)), np.ones(6),
+        np.zeros((3, T, 0, 3)),
+        np.zeros((3, T, 0)),
+        np.zeros((3, T, 0), bool),
+        np.zeros((0, 6)),
+        np.ones(6),
     )
     assert out.shape == (3, 144) and np.all(out == 0)
 
@@ -201,7 +218,9 @@ def test_no_objects_give_zero_phi_o():
 # ---------------------------------------------------------------------------- robot arm
 def _arm_signals(b: int = 1):
     sh = np.zeros((b, T, 3))
-    wr = np.stack([0.5 + 0.1 * S, 0.3 - 0.6 * S, -0.2 + 0.05 * np.sin(np.pi * S)], -1)[None].repeat(b, 0)
+    wr = np.stack([0.5 + 0.1 * S, 0.3 - 0.6 * S, -0.2 + 0.05 * np.sin(np.pi * S)], -1)[None].repeat(
+        b, 0
+    )
     el = np.stack([0.3 + 0 * S, 0.25 - 0.2 * S, 0.05 + 0 * S], -1)[None].repeat(b, 0)
     ee = wr + np.array([0.05, 0.0, -0.15])
     return sh, el, wr, ee
@@ -280,7 +299,9 @@ def test_resample_is_uniform_in_time_for_ragged_trajectories():
     for b in range(3):
         # every signal is linear in time, so the resampled values are exact
         np.testing.assert_allclose(q[b, :, 2], 3 * tgrid, atol=1e-12)
-        np.testing.assert_allclose(poses[b, :, :3], np.stack([tgrid, 2 * tgrid, 3 * tgrid], 1), atol=1e-12)
+        np.testing.assert_allclose(
+            poses[b, :, :3], np.stack([tgrid, 2 * tgrid, 3 * tgrid], 1), atol=1e-12
+        )
         np.testing.assert_allclose(poses[b, :, 3:], np.tile([1, 0, 0, 0], (12, 1)))
 
 
@@ -299,8 +320,16 @@ def test_resample_interpolates_quaternions_on_the_short_arc():
 def _hand_path(task, xy: np.ndarray, z: np.ndarray, natural: np.ndarray, tid: str) -> Trajectory:
     n = len(z)
     xyz = np.concatenate([xy, z[:, None]], axis=1)
-    return Trajectory(f"{task.task_id}/{tid}", task.task_id, task.arm, np.tile(natural, (n, 1)),
-                      np.linspace(0.0, 4.0, n), _poses(xyz), "RRT", 0)
+    return Trajectory(
+        f"{task.task_id}/{tid}",
+        task.task_id,
+        task.arm,
+        np.tile(natural, (n, 1)),
+        np.linspace(0.0, 4.0, n),
+        _poses(xyz),
+        "RRT",
+        0,
+    )
 
 
 @pytest.mark.sim
@@ -308,27 +337,36 @@ def test_heavy_pot_over_the_egg_carton_in_a_real_scene():
     from simulation.catalogue import BASE_TASKS
     from simulation.robot import BaxterArm, scene_for
 
-    task = next(t for t in BASE_TASKS if t.task_id == "m05-pot")  # heavy cast-iron pot; fragile egg carton at (0.65, 0.18)
+    task = next(
+        t for t in BASE_TASKS if t.task_id == "m05-pot"
+    )  # heavy cast-iron pot; fragile egg carton at (0.65, 0.18)
     arm = BaxterArm(task.arm)
     scene = scene_for(task, arm)
     n = 60
     s = np.linspace(0.0, 1.0, n)
-    (x0, y0, z0), (x1, y1, _) = task.start.position, task.goal.position
+    (x0, y0, z0), (_, y1, _) = task.start.position, task.goal.position
     y = y0 + (y1 - y0) * s
     lift = z0 + 0.20 * np.sin(np.pi * s)  # high enough to clear the carton's top
     over = _hand_path(task, np.stack([np.full(n, x0), y], 1), lift, arm.natural, "over")
     around_x = x0 - 0.32 * np.sin(np.pi * s)  # swing towards the robot, past the carton
-    around = _hand_path(task, np.stack([around_x, y], 1), np.full(n, z0 + 0.02), arm.natural, "around")
+    around = _hand_path(
+        task, np.stack([around_x, y], 1), np.full(n, z0 + 0.02), arm.natural, "around"
+    )
     fs = F.featurize(task, [over, around], arm=arm, scene=scene)
     i_below = _oo_index("fragile", "heavy", "below")
     assert fs.phi[0, i_below] > 0.1
     assert fs.phi[1, i_below] == 0.0
-    assert np.all(np.isfinite(fs.phi)) and fs.trajectory_ids == (over.trajectory_id, around.trajectory_id)
+    assert np.all(np.isfinite(fs.phi)) and fs.trajectory_ids == (
+        over.trajectory_id,
+        around.trajectory_id,
+    )
     # the pot is never tilted: orientation cosines are 1
     obj = fs.group("object-trajectory")
     np.testing.assert_allclose(obj[:, [0, 9, 18]], 1.0, atol=1e-9)
     # batched rows equal one trajectory at a time
-    np.testing.assert_allclose(F.featurize_one(task, around, arm=arm, scene=scene), fs.phi[1], atol=1e-12)
+    np.testing.assert_allclose(
+        F.featurize_one(task, around, arm=arm, scene=scene), fs.phi[1], atol=1e-12
+    )
 
 
 def _fallback_candidates(task, arm, n: int, seed: int) -> list[Trajectory]:
@@ -341,8 +379,18 @@ def _fallback_candidates(task, arm, n: int, seed: int) -> list[Trajectory]:
         s = np.linspace(0, 1, m)[:, None]
         q = a * (1 - s) + b * s + 0.2 * np.sin(np.pi * s) * g.normal(size=7)
         q = np.clip(q, arm.lower, arm.upper)
-        out.append(Trajectory(f"{task.task_id}/{i}", task.task_id, task.arm, q,
-                              np.linspace(0, 3, m), arm.item_poses(q, task), "RRT", seed))
+        out.append(
+            Trajectory(
+                f"{task.task_id}/{i}",
+                task.task_id,
+                task.arm,
+                q,
+                np.linspace(0, 3, m),
+                arm.item_poses(q, task),
+                "RRT",
+                seed,
+            )
+        )
     return out
 
 
@@ -370,4 +418,7 @@ def test_no_nan_or_inf_on_sampled_trajectories_of_every_base_task():
         assert fs.phi.shape == (len(trs), PHI_DIM)
         assert np.all(np.isfinite(fs.phi)), task.task_id
         # O(1) scales: distances clipped at D_MAX, log-PSDs of a few units at most
-        assert np.abs(fs.phi).max() < 25.0, (task.task_id, F.feature_names()[np.abs(fs.phi).max(0).argmax()])
+        assert np.abs(fs.phi).max() < 25.0, (
+            task.task_id,
+            F.feature_names()[np.abs(fs.phi).max(0).argmax()],
+        )
