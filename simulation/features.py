@@ -485,9 +485,10 @@ def featurize(
                 f"task {task.task_id} uses {task.arm}"
             )
     if arm is None:
-        from simulation.robot import BaxterArm
+        # the per-process shared arm, so that the planner's cached scene is reused
+        from simulation.planner import default_arm
 
-        arm = BaxterArm(task.arm)
+        arm = default_arm(task)
     if scene is None:
         from simulation.robot import scene_for
 
