@@ -342,6 +342,8 @@ class StudyContext:
     them, else computed from the persona's s*)."""
     persona_names: tuple[str | None, ...] = (None,)
     """Personas whose gains are in ``gains`` (self and cross scores)."""
+    featurizer: Any = None
+    """phi of zero-G edits, scaled like ``sets`` (None: the users' default featurizer)."""
 
 
 def _labels_gains(dataset: Any, sets: Mapping[str, Any]) -> dict[tuple[str | None, str], np.ndarray]:
@@ -373,16 +375,26 @@ def _labels_gains(dataset: Any, sets: Mapping[str, Any]) -> dict[tuple[str | Non
     return out
 
 
-def _scale(sets: Sequence[Any]) -> dict[str, Any]:
+def _scale(sets: Sequence[Any]) -> tuple[dict[str, Any], Any]:
     """One :class:`learners.scaling.FeatureScaler` fitted on every set, applied to each."""
-    try:
-        from learners.scaling import FeatureScaler
-    except ModuleNotFoundError as exc:
-        if exc.name != "learners.scaling":
-            raise
-        return {cs.task_id: cs for cs in sets}  # no scaler in this build: raw features
+    from learners.scaling import FeatureScaler
+
     scaler = FeatureScaler().fit(list(sets))
-    return {cs.task_id: scaler.transform(cs) for cs in sets}
+    return {cs.task_id: scaler.transform(cs) for cs in sets}, scaler
+
+
+@dataclass(frozen=True)
+class ScaledFeaturizer:
+    """phi of new (zero-G) trajectories through the study's scaler, so that feedback phi is in
+    the same units as the candidates' (picklable, for Ray)."""
+
+    scaler: Any
+    """The fitted :class:`learners.scaling.FeatureScaler`."""
+
+    def __call__(self, task: Any, trajectories: Sequence[Any]) -> np.ndarray:
+        from labeling.feedback import default_featurizer
+
+        return self.scaler.transform_phi(default_featurizer(task, trajectories))
 
 
 def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyContext, list[Cell]]:
@@ -400,7 +412,7 @@ def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyCo
     load = sorted(set(test) | {b for ids in train_ids.values() for b in ids})
     raw = {cs.task_id: cs for cs in ds.candidate_sets(load, with_trajectories=True)}
     # One scaler for all learners and users, fitted on every loaded set (unsupervised).
-    sets = _scale(list(raw.values()))
+    sets, scaler = _scale(list(raw.values()))
     personas: tuple[str | None, ...] = config.personas if config.user == "expert" else ()
     gains: dict[tuple[str | None, str], np.ndarray] = {}
     if personas:
@@ -413,7 +425,7 @@ def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyCo
                     g = _likert(model.score(sets[t]), sets[t], model)
                 gains[(p, t)] = g
     ctx = StudyContext(config=config, sets=sets, train_ids=train_ids, gains=gains,
-                       persona_names=personas or (None,))
+                       persona_names=personas or (None,), featurizer=ScaledFeaturizer(scaler))
     return ctx, build_grid(config, test)
 
 
@@ -443,11 +455,13 @@ def _likert(scores: np.ndarray, cs: Any, pref: Any = None) -> np.ndarray:
 
 
 def _simulated_user(pref: Any, kind: str, alpha: float, noise: float, seed: int,
-                    cfg: StudyConfig) -> Any:
+                    ctx: StudyContext) -> Any:
     from labeling.feedback import NoiseModel, SimulatedUser
 
+    cfg = ctx.config
     return SimulatedUser(pref, feedback=kind, alpha=alpha, noise=NoiseModel(sigma=noise),
-                         slack=cfg.slack, satisfied_tol=cfg.satisfied_tol, seed=seed)
+                         slack=cfg.slack, satisfied_tol=cfg.satisfied_tol, seed=seed,
+                         featurizer=ctx.featurizer)
 
 
 def _learner(name: str, c: float | None) -> Any:
@@ -515,7 +529,7 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
     user_seed = derive_seed(cell.seed, "user", cell.task_id, cell.alpha, cell.noise,
                             cell.persona, cell.feedback)
     kinds = ("rerank", "zerog") if cell.feedback == "rerank+zerog" else (cell.feedback,)
-    users = {k: _simulated_user(pref, k, cell.alpha, cell.noise, derive_seed(user_seed, k), cfg)
+    users = {k: _simulated_user(pref, k, cell.alpha, cell.noise, derive_seed(user_seed, k), ctx)
              for k in kinds}
     rng, _ = np_random(user_seed)
     ctx_rng, _ = np_random(derive_seed(cell.seed, "context", cell.task_id))

@@ -1,0 +1,685 @@
+"""``coactive report RUN``: the evidence of a study, as a researcher would put it in a paper.
+
+:func:`build_report` reads ``RUN/rounds`` (and ``RUN/cells``, ``RUN/study.json``) and writes
+
+- ``RUN/report.md`` and ``RUN/report.html`` (the same content), with PNG plots under
+  ``RUN/figures/``: average regret vs T on log-log axes per algorithm and alpha, with the fitted
+  slope and the bound curve; nDCG@1 and nDCG@3 per round with 95% confidence bands over
+  seeds; the generalisation curves; the Table 1 analogue beside the paper's numbers; the
+  user-study table;
+- ``RUN/verdicts.json``: every expected behaviour as a :class:`Verdict` (claim, held, evidence),
+  computed from the numbers whichever way they come out.
+
+Statistics: a figure "over seeds" is first averaged within each seed (over the tasks and
+rounds it covers), then the mean and 95% t-interval are taken across seeds; comparisons
+between algorithms are paired by seed (the simulated user's randomness is the same for every
+algorithm in a seed, see :mod:`reports.study`).
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ACTIVITY_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("manipulation", "Manipulation centric"),
+    ("environment", "Environment centric"),
+    ("human", "Human centric"),
+)
+
+PAPER_TABLE1: dict[str, tuple[tuple[float, float], ...]] = {
+    "geometric": ((0.46, 0.48), (0.45, 0.39), (0.31, 0.30), (0.40, 0.39)),
+    "manual": ((0.61, 0.62), (0.77, 0.77), (0.33, 0.31), (0.57, 0.57)),
+    "tpp:object-object": ((0.68, 0.68), (0.80, 0.79), (0.79, 0.73), (0.76, 0.74)),
+    "tpp:robot-arm": ((0.82, 0.77), (0.78, 0.72), (0.80, 0.69), (0.80, 0.73)),
+    "tpp:object-trajectory": ((0.85, 0.81), (0.88, 0.84), (0.85, 0.72), (0.86, 0.79)),
+    "tpp:object-environment": ((0.70, 0.69), (0.75, 0.74), (0.81, 0.65), (0.75, 0.69)),
+    "tpp": ((0.88, 0.84), (0.90, 0.85), (0.90, 0.80), (0.89, 0.83)),
+    "mmp-online": ((0.47, 0.50), (0.54, 0.56), (0.33, 0.30), (0.45, 0.46)),
+}
+"""The paper's Table 1: (nDCG@1, nDCG@3) per activity type and the mean, per algorithm."""
+
+ROW_LABELS: dict[str, str] = {
+    "geometric": "Geometric",
+    "manual": "Manual",
+    "tpp:object-object": "TPP, obj-obj interaction",
+    "tpp:robot-arm": "TPP, robot arm config",
+    "tpp:object-trajectory": "TPP, object trajectory",
+    "tpp:object-environment": "TPP, object environment",
+    "tpp": "TPP (all features)",
+    "mmp-online": "MMP-online",
+    "oracle-svm": "Oracle-SVM",
+    "tpp-pretrained": "TPP pre-trained",
+    "mmp-online-pretrained": "MMP-online pre-trained",
+}
+BOUND_RATE = -0.5
+"""The bound's log-log slope in T (without slack)."""
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One expected behaviour, checked against the numbers."""
+
+    claim: str
+    """What is expected, in words (e.g. "TPP above MMP-online in mean nDCG@1")."""
+    held: bool
+    """Whether the numbers show it."""
+    evidence: str
+    """The numbers, with their 95% confidence intervals over seeds where there are several."""
+    values: dict[str, float] | None = None
+    """The figures the verdict was decided on, for tests and tools."""
+
+
+@dataclass(frozen=True)
+class Report:
+    """What :func:`build_report` wrote."""
+
+    markdown: Path
+    """RUN/report.md."""
+    html: Path
+    """RUN/report.html."""
+    figures: tuple[Path, ...]
+    """PNG plots."""
+    verdicts: tuple[Verdict, ...]
+    """Every verdict, also in RUN/verdicts.json."""
+
+
+# --------------------------------------------------------------------------------------------
+# Statistics
+
+
+def mean_ci(values: Sequence[float] | np.ndarray, level: float = 0.95) -> tuple[float, float]:
+    """(mean, half-width of the t confidence interval); half-width NaN with fewer than 2."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=np.float64)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return math.nan, math.nan
+    m = float(x.mean())
+    if x.size < 2:
+        return m, math.nan
+    half = float(stats.t.ppf(0.5 + level / 2, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return m, half
+
+
+def fmt_ci(m: float, h: float, digits: int = 2) -> str:
+    if not math.isfinite(m):
+        return "n/a"
+    return f"{m:.{digits}f}" + ("" if not math.isfinite(h) else f" ± {h:.{digits}f}")
+
+
+def per_seed(df, value: str, by: Sequence[str] = ()) -> Any:
+    """Mean of ``value`` within each seed (and ``by`` group): a Series indexed by by + seed."""
+    return df.groupby([*by, "seed"])[value].mean()
+
+
+def loglog_slope(T: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares slope of log y against log T over log-spaced T (so late rounds do not
+    dominate), using only y > 0; NaN with fewer than 3 usable points."""
+    T = np.asarray(T, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    ok = (T >= 1) & (y > 0) & np.isfinite(y)
+    T, y = T[ok], y[ok]
+    if T.size < 3:
+        return math.nan
+    grid = np.unique(np.round(np.geomspace(T.min(), T.max(), 40)))
+    idx = np.searchsorted(T, grid).clip(0, T.size - 1)
+    idx = np.unique(idx)
+    if idx.size < 3:
+        return math.nan
+    return float(np.polyfit(np.log(T[idx]), np.log(y[idx]), 1)[0])
+
+
+# --------------------------------------------------------------------------------------------
+# Tables
+
+
+def table1(df) -> dict[str, dict[str, tuple[float, float, float, float]]]:
+    """The Table 1 analogue: algorithm -> column -> (nDCG@1, ci, nDCG@3, ci).
+
+    A cell is the mean over rounds and over the column's tasks, per seed, then over seeds;
+    the ``mean`` column averages the three activity means within each seed (as the paper's
+    mean column averages its three columns).
+    """
+    out: dict[str, dict[str, tuple[float, float, float, float]]] = {}
+    for alg, g in df.groupby("algorithm", sort=False):
+        row: dict[str, tuple[float, float, float, float]] = {}
+        act = g.groupby(["activity", "seed"])[["ndcg1", "ndcg3"]].mean()
+        for a, _ in ACTIVITY_COLUMNS:
+            if a in act.index.get_level_values(0):
+                s = act.loc[a]
+                row[a] = (*mean_ci(s["ndcg1"]), *mean_ci(s["ndcg3"]))
+        if row:
+            m = act.groupby("seed").mean()
+            row["mean"] = (*mean_ci(m["ndcg1"]), *mean_ci(m["ndcg3"]))
+        out[str(alg)] = row
+    return out
+
+
+def _order(algs: Sequence[str]) -> list[str]:
+    pref = list(ROW_LABELS)
+    return sorted(algs, key=lambda a: (pref.index(a) if a in pref else len(pref), a))
+
+
+# --------------------------------------------------------------------------------------------
+# Verdicts
+
+
+def _paired(df, a: str, b: str, value: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per-seed means of ``value`` for algorithms a and b over the seeds both have."""
+    sa = per_seed(df[df["algorithm"] == a], value)
+    sb = per_seed(df[df["algorithm"] == b], value)
+    common = sa.index.intersection(sb.index)
+    return sa.loc[common].to_numpy(), sb.loc[common].to_numpy()
+
+
+def _compare(df, a: str, b: str, value: str, label: str, higher_better: bool = True,
+             claim: str | None = None) -> Verdict | None:
+    xa, xb = _paired(df, a, b, value)
+    if xa.size == 0:
+        return None
+    ma, ha = mean_ci(xa)
+    mb, hb = mean_ci(xb)
+    md, hd = mean_ci(xa - xb)
+    held = bool(ma > mb) if higher_better else bool(ma < mb)
+    sig = ""
+    if math.isfinite(hd):
+        lo, hi = md - hd, md + hd
+        sig = "; the difference's 95% CI " + (
+            "excludes 0" if (lo > 0 or hi < 0) else "includes 0")
+    word = "above" if higher_better else "below"
+    name_a, name_b = ROW_LABELS.get(a, a), ROW_LABELS.get(b, b)
+    text = claim or f"{name_a} {word} {name_b} in {label}"
+    ev = (f"{'yes' if held else 'no'}: {fmt_ci(ma, ha)} vs {fmt_ci(mb, hb)} "
+          f"(95% CI over {xa.size} seeds); difference {fmt_ci(md, hd)}{sig}")
+    return Verdict(text, held, ev, {"a": ma, "b": mb, "diff": md, "n_seeds": float(xa.size)})
+
+
+def table1_verdicts(df) -> list[Verdict]:
+    out: list[Verdict] = []
+    algs = set(df["algorithm"])
+    if "tpp" not in algs:
+        return out
+    for base in ("mmp-online", "manual", "geometric", "oracle-svm"):
+        if base in algs:
+            for value, label in (("ndcg1", "mean nDCG@1"), ("ndcg3", "mean nDCG@3")):
+                v = _compare(df, "tpp", base, value, label + " over the rounds")
+                if v:
+                    out.append(v)
+    groups = [a for a in algs if a.startswith("tpp:")]
+    for g in _order(groups):
+        v = _compare(df, "tpp", g, "ndcg1", "mean nDCG@1 over the rounds",
+                     claim=f"All features together above {ROW_LABELS.get(g, g)} alone "
+                           "in mean nDCG@1")
+        if v:
+            out.append(v)
+    return out
+
+
+def regret_verdicts(df) -> list[Verdict]:
+    """The regret-bound study's checks (rows with a bound: the linear user)."""
+    out: list[Verdict] = []
+    lin = df[df["bound"].notna()]
+    if lin.empty:
+        return out
+    tpp = lin[lin["algorithm"] == "tpp"]
+    if not tpp.empty:
+        ratio = tpp["avg_regret"] / tpp["bound"]
+        worst = tpp.loc[ratio.idxmax()]
+        held = bool((tpp["avg_regret"] <= tpp["bound"] * (1 + 1e-9) + 1e-12).all())
+        n_cells = tpp.groupby(["alpha", "noise", "task_id", "seed"]).ngroups
+        out.append(Verdict(
+            "TPP's average regret below the bound at every T (every cell)", held,
+            f"{'yes' if held else 'NO (a bug)'}: {len(tpp)} rounds of {n_cells} cells checked; "
+            f"largest REG_T / bound {float(ratio.max()):.3f} (alpha {worst['alpha']:g}, noise "
+            f"{worst['noise']:g}, T {int(worst['round'])})",
+            {"max_ratio": float(ratio.max()), "rounds": float(len(tpp))}))
+        noise0 = float(tpp["noise"].min())
+        for alpha in sorted(tpp["alpha"].unique()):
+            sub = tpp[(tpp["alpha"] == alpha) & (tpp["noise"] == noise0)]
+            curve = sub.groupby("round")["avg_regret"].mean()
+            slope = loglog_slope(curve.index.to_numpy(), curve.to_numpy())
+            bcurve = sub.groupby("round")["bound"].mean()
+            bslope = loglog_slope(bcurve.index.to_numpy(), bcurve.to_numpy())
+            if not math.isfinite(slope):
+                continue
+            held = slope <= BOUND_RATE
+            below = bool((sub["avg_regret"] <= sub["bound"] * (1 + 1e-9) + 1e-12).all())
+            out.append(Verdict(
+                f"TPP's log-log slope of average regret vs T (alpha {alpha:g}, noise {noise0:g}) "
+                f"at least as steep as the bound's {BOUND_RATE}",
+                bool(held),
+                f"TPP slope {slope:.2f}: {'at least as steep as' if held else 'shallower than'} "
+                f"the bound's {BOUND_RATE} (fitted bound curve {bslope:.2f}); regret "
+                f"{'below' if below else 'NOT below'} the bound at every T",
+                {"slope": slope, "bound_slope": bslope, "alpha": float(alpha)}))
+        # regret grows as alpha shrinks, at the final round
+        fin = tpp[tpp["noise"] == noise0]
+        last = fin[fin["round"] == fin.groupby(["alpha", "task_id", "seed"])["round"]
+                   .transform("max")]
+        by_alpha = {float(a): per_seed(g, "avg_regret") for a, g in last.groupby("alpha")}
+        alphas = sorted(by_alpha)
+        if len(alphas) >= 2:
+            means = {a: mean_ci(by_alpha[a].to_numpy()) for a in alphas}
+            pairs = list(zip(alphas[:-1], alphas[1:], strict=True))
+            held = all(means[lo][0] > means[hi][0] for lo, hi in pairs)
+            text = ", ".join(f"alpha {a:g}: {fmt_ci(*means[a], digits=3)}" for a in alphas)
+            out.append(Verdict(
+                f"Final average regret grows as alpha shrinks (noise {noise0:g})", bool(held),
+                f"{'yes' if held else 'no'}: {text} (95% CI over seeds)",
+                {f"alpha_{a:g}": means[a][0] for a in alphas}))
+    out.extend(slack_verdicts(lin, "avg_regret", higher_better=False))
+    return out
+
+
+def slack_verdicts(df, value: str, higher_better: bool) -> list[Verdict]:
+    """TPP less hurt by feedback noise than MMP-online: the change of ``value`` at the final
+    round from the lowest noise level to each higher one, averaged over alpha, per seed."""
+    out: list[Verdict] = []
+    noises = sorted(df["noise"].unique())
+    algs = set(df["algorithm"])
+    if len(noises) < 2 or not {"tpp", "mmp-online"} <= algs:
+        return out
+    last = df[df["round"] == df.groupby(["algorithm", "alpha", "noise", "task_id", "seed"])
+              ["round"].transform("max")]
+    stats = {}
+    for alg in ("tpp", "mmp-online"):
+        s = last[last["algorithm"] == alg].groupby(["noise", "seed"])[value].mean()
+        stats[alg] = s
+    for n in noises[1:]:
+        hurt = {}
+        for alg, s in stats.items():
+            base, noisy = s.loc[noises[0]], s.loc[n]
+            common = base.index.intersection(noisy.index)
+            d = noisy.loc[common] - base.loc[common]
+            hurt[alg] = (-d if higher_better else d).to_numpy()  # > 0: worse with noise
+        mt, ht = mean_ci(hurt["tpp"])
+        mm, hm = mean_ci(hurt["mmp-online"])
+        held = mt < mm
+        what = "final average regret" if value == "avg_regret" else value
+        out.append(Verdict(
+            f"TPP less hurt than MMP-online by feedback noise {n:g} (vs {noises[0]:g})",
+            bool(held),
+            f"{'yes' if held else 'no'}: {what} worsens by {fmt_ci(mt, ht, 3)} for TPP and "
+            f"{fmt_ci(mm, hm, 3)} for MMP-online (95% CI over seeds)",
+            {"tpp": mt, "mmp-online": mm, "noise": float(n)}))
+    return out
+
+
+def generalization_verdicts(df) -> list[Verdict]:
+    out: list[Verdict] = []
+    var = df[df["task_id"].str.contains("~", regex=False)]
+    if var.empty:
+        return out
+    var = var.assign(kind=var["task_id"].str.partition("~")[2])
+    first = var[var["round"] == 1]
+    for pre, un in (("tpp-pretrained", "tpp"), ("mmp-online-pretrained", "mmp-online")):
+        for kind in ("object", "env", "both"):
+            sub = first[first["kind"] == kind]
+            if not {pre, un} <= set(sub["algorithm"]):
+                continue
+            v = _compare(sub, pre, un, "ndcg3", f"nDCG@3 at round 1 on ~{kind}",
+                         claim=f"{ROW_LABELS[pre]} starts higher than untrained on ~{kind} "
+                               "(nDCG@3 at round 1)")
+            if v:
+                out.append(v)
+    tp = first[first["algorithm"] == "tpp-pretrained"]
+    kinds = set(tp["kind"])
+    if {"object", "env", "both"} <= kinds:
+        m = {k: mean_ci(per_seed(tp[tp["kind"] == k], "ndcg3").to_numpy()) for k in
+             ("object", "env", "both")}
+        held = m["both"][0] < min(m["object"][0], m["env"][0])
+        out.append(Verdict(
+            "Generalising to a new object and environment together is harder than to one",
+            bool(held),
+            f"{'yes' if held else 'no'}: pre-trained TPP nDCG@3 at round 1 "
+            + ", ".join(f"~{k} {fmt_ci(*m[k])}" for k in m),
+            {k: v[0] for k, v in m.items()}))
+    return out
+
+
+def user_study_table(cells) -> list[dict[str, Any]]:
+    """Per persona: feedback counts, rounds to satisfaction and self/cross scores (mean, sd)."""
+    rows = []
+    for persona, g in cells.groupby("persona"):
+        cross = [np.mean(list(json.loads(c).values())) for c in g["cross_scores"]
+                 if json.loads(c)]
+        rows.append({
+            "persona": persona, "cells": len(g),
+            "rerank": (g["n_rerank"].mean(), g["n_rerank"].std(ddof=0)),
+            "zerog": (g["n_zerog"].mean(), g["n_zerog"].std(ddof=0)),
+            "rounds": (g["rounds_played"].mean(), g["rounds_played"].std(ddof=0)),
+            "satisfied": float(g["satisfied_round"].notna().mean()),
+            "self": (g["self_score"].mean(), g["self_score"].std(ddof=0)),
+            "cross": (float(np.mean(cross)) if cross else math.nan,
+                      float(np.std(cross)) if cross else math.nan),
+        })
+    return rows
+
+
+def user_study_verdicts(cells) -> list[Verdict]:
+    if cells.empty or cells["persona"].nunique() < 2:
+        return []
+    per_cell = []
+    for s, c in zip(cells["self_score"], cells["cross_scores"], strict=True):
+        cross = list(json.loads(c).values())
+        if cross:
+            per_cell.append((s, float(np.mean(cross))))
+    if not per_cell:
+        return []
+    arr = np.array(per_cell)
+    by_seed = cells.assign(diff=[a - b for a, b in per_cell]).groupby("seed")["diff"].mean()
+    md, hd = mean_ci(by_seed.to_numpy())
+    held = float(arr[:, 0].mean()) > float(arr[:, 1].mean())
+    return [Verdict(
+        "Each user's learned trajectories score higher by their own preferences than by the "
+        "other users' (self above cross)", bool(held),
+        f"{'yes' if held else 'no'}: self {arr[:, 0].mean():.2f}, cross {arr[:, 1].mean():.2f} "
+        f"(Likert 1-5); self - cross {fmt_ci(md, hd)} (95% CI over seeds; paper: 0.6)",
+        {"self": float(arr[:, 0].mean()), "cross": float(arr[:, 1].mean())})]
+
+
+def compute_verdicts(df, cells) -> list[Verdict]:
+    """Every verdict the data of a run supports."""
+    out: list[Verdict] = []
+    expert = df[df["user"] == "expert"]
+    plain = expert[~expert["task_id"].str.contains("~", regex=False)]
+    if not plain.empty and plain["persona"].nunique() <= 1:
+        out.extend(table1_verdicts(plain))
+        out.extend(slack_verdicts(plain, "ndcg1", higher_better=True))
+    out.extend(regret_verdicts(df))
+    out.extend(generalization_verdicts(df))
+    if not cells.empty:
+        out.extend(user_study_verdicts(cells[cells["user"] == "expert"]))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_regret(df, path: Path) -> Path | None:
+    lin = df[df["bound"].notna()]
+    if lin.empty:
+        return None
+    plt = _plt()
+    noises = sorted(lin["noise"].unique())
+    fig, axes = plt.subplots(1, len(noises), figsize=(5.2 * len(noises), 4.2), squeeze=False)
+    alphas = sorted(lin["alpha"].unique())
+    colors = plt.cm.viridis(np.linspace(0.0, 0.85, len(alphas)))
+    styles = {"tpp": "-", "mmp-online": "--"}
+    for ax, noise in zip(axes[0], noises, strict=True):
+        for alg, g in lin[lin["noise"] == noise].groupby("algorithm"):
+            for color, alpha in zip(colors, alphas, strict=True):
+                sub = g[g["alpha"] == alpha]
+                if sub.empty:
+                    continue
+                curve = sub.groupby("round")["avg_regret"].mean()
+                slope = loglog_slope(curve.index.to_numpy(), curve.to_numpy())
+                ax.plot(curve.index, curve.clip(lower=1e-6), styles.get(alg, ":"), color=color,
+                        label=f"{alg} α={alpha:g} (slope {slope:.2f})")
+                if alg == "tpp":
+                    b = sub.groupby("round")["bound"].mean()
+                    ax.plot(b.index, b, ":", color=color, alpha=0.8, lw=1,
+                            label=f"bound α={alpha:g}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("round T")
+        ax.set_ylabel("average regret REG_T")
+        ax.set_title(f"noise {noise:g}")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _band(ax, g, value: str, label: str, **kw) -> None:
+    s = g.groupby(["round", "seed"])[value].mean().unstack("seed")
+    m = s.mean(axis=1)
+    n = s.notna().sum(axis=1)
+    from scipy import stats
+
+    half = stats.t.ppf(0.975, (n - 1).clip(lower=1)) * s.std(axis=1, ddof=1) / np.sqrt(n)
+    ax.plot(m.index, m, label=label, **kw)
+    ok = n > 1
+    if ok.any():
+        ax.fill_between(m.index[ok], (m - half)[ok], (m + half)[ok], alpha=0.2,
+                        color=kw.get("color"))
+
+
+def plot_ndcg(df, path: Path) -> Path | None:
+    if df.empty:
+        return None
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    algs = _order(list(df["algorithm"].unique()))
+    colors = plt.cm.tab10(np.linspace(0, 1, 10))
+    for ax, value in zip(axes, ("ndcg1", "ndcg3"), strict=True):
+        for i, alg in enumerate(algs):
+            _band(ax, df[df["algorithm"] == alg], value, ROW_LABELS.get(alg, alg),
+                  color=colors[i % 10])
+        ax.set_xlabel("round")
+        ax.set_ylabel(value.replace("ndcg", "nDCG@"))
+        ax.set_ylim(0, 1.02)
+        ax.grid(True, alpha=0.3)
+        ax.set_title(f"{value.replace('ndcg', 'nDCG@')} per round (95% band over seeds)")
+    axes[1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_generalization(df, path: Path) -> Path | None:
+    var = df[df["task_id"].str.contains("~", regex=False)]
+    if var.empty:
+        return None
+    var = var.assign(kind=var["task_id"].str.partition("~")[2])
+    plt = _plt()
+    titles = {"object": "Same environment, different object",
+              "env": "New environment, same object", "both": "New environment, different object"}
+    kinds = [k for k in titles if k in set(var["kind"])]
+    fig, axes = plt.subplots(1, len(kinds), figsize=(5 * len(kinds), 4), squeeze=False)
+    style = {"tpp-pretrained": ("red", "-"), "tpp": ("red", "--"),
+             "mmp-online-pretrained": ("blue", "-"), "mmp-online": ("blue", "--"),
+             "oracle-svm": ("black", "-"), "manual": ("magenta", "-")}
+    for ax, kind in zip(axes[0], kinds, strict=True):
+        sub = var[var["kind"] == kind]
+        for alg in _order(list(sub["algorithm"].unique())):
+            c, ls = style.get(alg, ("gray", ":"))
+            _band(ax, sub[sub["algorithm"] == alg], "ndcg3", ROW_LABELS.get(alg, alg),
+                  color=c, linestyle=ls)
+        ax.set_title(titles[kind], fontsize=9)
+        ax.set_xlabel("round")
+        ax.set_ylabel("nDCG@3")
+        ax.set_ylim(0, 1.02)
+        ax.grid(True, alpha=0.3)
+    axes[0][-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# Documents: one list of blocks, rendered to Markdown and to HTML
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _html_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    h = "".join(f"<th>{html.escape(c)}</th>" for c in header)
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>"
+                   for r in rows)
+    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _render(blocks: list[tuple[str, Any]]) -> tuple[str, str]:
+    md, body = [], []
+    for kind, content in blocks:
+        if kind == "h1":
+            md.append(f"# {content}")
+            body.append(f"<h1>{html.escape(content)}</h1>")
+        elif kind == "h2":
+            md.append(f"## {content}")
+            body.append(f"<h2>{html.escape(content)}</h2>")
+        elif kind == "p":
+            md.append(content)
+            body.append(f"<p>{html.escape(content)}</p>")
+        elif kind == "list":
+            md.append("\n".join(f"- {x}" for x in content))
+            body.append("<ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in content) + "</ul>")
+        elif kind == "table":
+            md.append(_md_table(*content))
+            body.append(_html_table(*content))
+        elif kind == "img":
+            rel, alt = content
+            md.append(f"![{alt}]({rel})")
+            body.append(f'<figure><img src="{html.escape(rel)}" alt="{html.escape(alt)}">'
+                        f"<figcaption>{html.escape(alt)}</figcaption></figure>")
+    css = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+           "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;"
+           "padding:3px 8px;font-size:13px}th{background:#eee}img{max-width:100%}"
+           "li.held{color:#060}li.failed{color:#a00}")
+    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>coactive report</title>"
+            f"<style>{css}</style></head><body>{''.join(body)}</body></html>\n")
+    return "\n\n".join(md) + "\n", page
+
+
+def _t1_cell(v: tuple[float, float, float, float] | None) -> str:
+    if v is None:
+        return "-"
+    return f"{v[0]:.2f} ({v[2]:.2f})"
+
+
+def build_report(run: str | Path) -> Report:
+    """Write RUN/report.md, RUN/report.html, RUN/figures/*.png and RUN/verdicts.json."""
+    from datasets.io import atomic_write_bytes, atomic_write_json
+    from reports.study import read_cells, read_rounds, read_study
+
+    run = Path(run)
+    study = read_study(run)
+    df = read_rounds(run)
+    cells = read_cells(run)
+    if df.empty:
+        from coactive.errors import DatasetError
+
+        raise DatasetError(f"{run}/rounds holds no rows; run `coactive study` into it first")
+    figdir = run / "figures"
+    figdir.mkdir(exist_ok=True)
+    cfg = study["config"]
+    blocks: list[tuple[str, Any]] = [
+        ("h1", f"Study {cfg.get('study')}: report"),
+        ("p", f"{df.groupby(['algorithm', 'persona', 'alpha', 'noise', 'task_id', 'seed'], dropna=False).ngroups} "
+              f"cells, {len(df)} rounds; user {cfg.get('user')}, feedback {cfg.get('feedback')}, "
+              f"{cfg.get('seeds')} seeds (base seed {cfg.get('seed')}); coactive "
+              f"{study.get('coactive_version')}; dataset {study.get('dataset')}."),
+    ]
+    verdicts = compute_verdicts(df, cells)
+    if verdicts:
+        blocks.append(("h2", "Verdicts"))
+        blocks.append(("list", [f"{'HELD' if v.held else 'NOT HELD'}: {v.claim}. {v.evidence}"
+                                for v in verdicts]))
+    figures: list[Path] = []
+
+    expert = df[(df["user"] == "expert") & ~df["task_id"].str.contains("~", regex=False)]
+    if not expert.empty and expert["persona"].nunique() <= 1:
+        t1 = table1(expert)
+        header = ["Algorithm", *[name for _, name in ACTIVITY_COLUMNS], "Mean",
+                  *[f"paper: {name}" for _, name in ACTIVITY_COLUMNS], "paper: Mean"]
+        rows = []
+        for alg in _order(list(t1)):
+            paper = PAPER_TABLE1.get(alg)
+            cols = [_t1_cell(t1[alg].get(a)) for a, _ in ACTIVITY_COLUMNS] + \
+                   [_t1_cell(t1[alg].get("mean"))]
+            pcols = [f"{p[0]:.2f} ({p[1]:.2f})" for p in paper] if paper else ["-"] * 4
+            rows.append([ROW_LABELS.get(alg, alg), *cols, *pcols])
+        blocks += [("h2", "Table 1 analogue: untrained, average nDCG@1 (nDCG@3) over the rounds"),
+                   ("p", "Ours: mean over rounds and the column's tasks, then over seeds; the "
+                         "mean column averages the three activity types. Beside it, the "
+                         "paper's numbers (different simulator and expert: compare orderings, "
+                         "not values)."),
+                   ("table", (header, rows))]
+        ci_rows = [[ROW_LABELS.get(alg, alg),
+                    *[fmt_ci(*t1[alg][a][:2]) if a in t1[alg] else "-"
+                      for a in [c for c, _ in ACTIVITY_COLUMNS] + ["mean"]]]
+                   for alg in _order(list(t1))]
+        blocks += [("p", "nDCG@1 with 95% confidence intervals over seeds:"),
+                   ("table", (["Algorithm", *[n for _, n in ACTIVITY_COLUMNS], "Mean"], ci_rows))]
+    p = plot_ndcg(df[~df["task_id"].str.contains("~", regex=False)], figdir / "ndcg_rounds.png")
+    if p:
+        figures.append(p)
+        blocks += [("h2", "nDCG per round"),
+                   ("img", ("figures/ndcg_rounds.png",
+                            "nDCG@1 and nDCG@3 per round, mean over tasks, 95% band over seeds"))]
+    p = plot_regret(df, figdir / "regret_loglog.png")
+    if p:
+        figures.append(p)
+        blocks += [("h2", "Average regret vs T (log-log)"),
+                   ("p", "Solid: TPP, dashed: MMP-online; dotted: the bound "
+                         "(1/(alpha T)) sum xi_t + 2 R ||w*|| / (alpha sqrt T) from the measured "
+                         "R, ||w*||, alpha and each cell's achieved slacks xi_t, averaged over "
+                         "cells. Slopes are least-squares fits of log REG_T on log T."),
+                   ("img", ("figures/regret_loglog.png", "Average regret vs T, with the bound"))]
+    p = plot_generalization(df, figdir / "generalization.png")
+    if p:
+        figures.append(p)
+        blocks += [("h2", "Generalisation (paper Fig. 4)"),
+                   ("img", ("figures/generalization.png",
+                            "nDCG@3 per round on the ~object, ~env and ~both variants"))]
+    if not cells.empty and cells["persona"].nunique() > 1:
+        rows = [[str(r["persona"]), str(r["cells"]),
+                 *[f"{r[k][0]:.1f} ({r[k][1]:.1f})" for k in ("rerank", "zerog", "rounds")],
+                 f"{100 * r['satisfied']:.0f}%",
+                 *[f"{r[k][0]:.2f} ({r[k][1]:.2f})" for k in ("self", "cross")]]
+                for r in user_study_table(cells)]
+        blocks += [("h2", "User-study analogue (paper Table 2)"),
+                   ("p", "Per simulated user, mean (sd) over tasks and seeds: feedback of each "
+                         "kind until satisfied, rounds played, share satisfied, and the final "
+                         "top trajectory's 1-5 score by the user's own preferences (self) and "
+                         "by the other users' (cross)."),
+                   ("table", (["User", "cells", "# re-rank", "# zero-G", "rounds", "satisfied",
+                               "self", "cross"], rows))]
+    if "C" in cells and cells["C"].notna().any():
+        cs = cells[cells["C"].notna()].groupby(["algorithm", "C"]).size()
+        blocks += [("h2", "MMP-online's C, chosen in hindsight per cell"),
+                   ("list", [f"{a}: C = {c:g} in {n} cells" for (a, c), n in cs.items()])]
+    md, page = _render(blocks)
+    atomic_write_bytes(run / "report.md", md.encode())
+    atomic_write_bytes(run / "report.html", page.encode())
+    atomic_write_json(run / "verdicts.json", [asdict(v) for v in verdicts])
+    return Report(run / "report.md", run / "report.html", tuple(figures), tuple(verdicts))
+
+
+def read_verdicts(run: str | Path) -> list[Verdict]:
+    """RUN/verdicts.json as Verdicts."""
+    return [Verdict(**v) for v in json.loads((Path(run) / "verdicts.json").read_text())]
+
+
+__all__ = [
+    "PAPER_TABLE1", "Report", "Verdict", "build_report", "compute_verdicts", "loglog_slope",
+    "mean_ci", "read_verdicts", "table1", "user_study_table",
+]
