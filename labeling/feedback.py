@@ -213,7 +213,7 @@ class SimulatedUser(FeedbackSource):
     satisfied_tol: the user is satisfied, and gives no feedback, when
         s*(y*) - s*(y) <= satisfied_tol x spread; None: never satisfied (always tries).
     seed: seeds the generator used when ``feedback`` is called without one.
-    editor: proposes zero-G edits of a trajectory (default :class:`labeling.zerog.ZeroGEditor`,
+    editor: proposes zero-G edits of a trajectory (default :class:`ZeroGEditor`,
         needs the Baxter model and planner).
     featurizer: phi of new trajectories (default :func:`simulation.features.featurize`).
     """
@@ -353,8 +353,6 @@ class SimulatedUser(FeedbackSource):
             raise ConfigError(f"task {cs.task_id}: zero-G feedback needs the trajectories loaded")
         editor = self.editor
         if editor is None:
-            from labeling.zerog import ZeroGEditor
-
             editor = self.editor = ZeroGEditor()
         y = cs.trajectories[top]
         edits = list(editor.propose(cs.task, y, rng))
@@ -386,6 +384,105 @@ class ZeroGEditorLike:
         raise NotImplementedError
 
 
+class ZeroGEditor(ZeroGEditorLike):
+    """Zero-G edits as a person would make them with Baxter's arm in gravity compensation:
+    grab the arm at one waypoint of the top trajectory, move the item (upright it, raise it,
+    lower it towards the counter, or pull it away from the person or the nearest object),
+    and let the robot re-plan the neighbourhood of that waypoint.
+
+    Each edit: a new item pose at waypoint m, inverse kinematics seeded with the old joint
+    configuration (so the arm moves little), OMPL paths from waypoint m - k to the new
+    configuration and on to waypoint m + k, resampled by arc length onto the same time stamps,
+    a dense collision check, and forward kinematics for the item poses. Edits that cannot be
+    reached or planned are dropped. Needs the Baxter model and OMPL (``sim``).
+    """
+
+    EDITS: tuple[str, ...] = ("upright", "raise", "lower", "away")
+
+    def __init__(self, fractions: Sequence[float] = (0.35, 0.5, 0.65), *, raise_by: float = 0.10,
+                 lower_by: float = 0.08, away_by: float = 0.15, time_limit: float = 0.3) -> None:
+        if not fractions or any(not 0.0 < f < 1.0 for f in fractions):
+            raise ConfigError(f"fractions must lie in (0, 1), got {tuple(fractions)}")
+        self.fractions = tuple(float(f) for f in fractions)
+        self.raise_by, self.lower_by, self.away_by = float(raise_by), float(lower_by), float(away_by)
+        self.time_limit = float(time_limit)
+
+    def _targets(self, task: Task, pose: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        up = pose.copy()
+        up[3:] = (1.0, 0.0, 0.0, 0.0)
+        out = [("upright", up)]
+        hi = up.copy()
+        hi[2] += self.raise_by
+        out.append(("raise", hi))
+        lo = up.copy()
+        lo[2] = max(task.counter.top_z + task.item.shape.half_height + 0.03, lo[2] - self.lower_by)
+        if lo[2] < up[2] - 1e-3:
+            out.append(("lower", lo))
+        if task.person is not None:
+            away_from = np.array(task.person.position[:2])
+        elif task.objects:
+            c = np.array([o.pose.position[:2] for o in task.objects])
+            away_from = c[np.argmin(np.linalg.norm(c - up[:2], axis=1))]
+        else:
+            away_from = None
+        if away_from is not None:
+            d = up[:2] - away_from
+            if np.linalg.norm(d) > 1e-6:
+                aw = up.copy()
+                aw[:2] += self.away_by * d / np.linalg.norm(d)
+                out.append(("away", aw))
+        return out
+
+    def propose(self, task: Task, y: Trajectory, rng: np.random.Generator) -> list[Trajectory]:
+        from coactive.errors import PlanningError, UnreachablePoseError
+        from simulation.planner import default_arm, first_collision, plan_between, trajectory_from_waypoints
+        from simulation.robot import scene_for
+
+        arm = default_arm(task)
+        scene = scene_for(task, arm)
+        n = y.n_waypoints
+        if n < 5:
+            return []
+        k = max(2, n // 6)
+        base = y.trajectory_id.rsplit("/", 1)[-1]
+        tag = f"{int(rng.integers(16**6)):06x}"
+        out: list[Trajectory] = []
+        for frac in self.fractions:
+            m = int(np.clip(round(frac * (n - 1)), 1, n - 2))
+            a, b = max(0, m - k), min(n - 1, m + k)
+            for name, target in self._targets(task, y.item_poses[m]):
+                try:
+                    q_new = arm.ik(target, task, rng, seeds=[y.waypoints[m]], restarts=2, scene=scene)
+                    p1 = plan_between(task, y.waypoints[a], q_new, int(rng.integers(2**31)),
+                                      time_limit=self.time_limit, arm=arm, scene=scene)
+                    p2 = plan_between(task, q_new, y.waypoints[b], int(rng.integers(2**31)),
+                                      time_limit=self.time_limit, arm=arm, scene=scene)
+                except (UnreachablePoseError, PlanningError):
+                    continue
+                seg = _resample_by_arc(np.concatenate([p1, p2[1:]]), b - a + 1)
+                if first_collision(scene, seg) is not None:
+                    continue
+                q = np.concatenate([y.waypoints[:a], seg, y.waypoints[b + 1 :]])
+                out.append(trajectory_from_waypoints(
+                    task, q, y.times, arm=arm, trajectory_id=f"{task.task_id}/zg-{base}-{tag}-{m}-{name}",
+                    planner="zerog", seed=y.seed, family=y.family,
+                    meta={"edit": name, "waypoint": m, "base": y.trajectory_id},
+                ))
+        return out
+
+
+def _resample_by_arc(path: np.ndarray, n: int) -> np.ndarray:
+    """``n`` points equally spaced by arc length along a joint polyline (ends kept)."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    if arc[-1] <= 0:
+        return np.repeat(path[:1], n, axis=0)
+    s = np.linspace(0.0, arc[-1], n)
+    q = np.stack([np.interp(s, arc, path[:, j]) for j in range(path.shape[1])], axis=1)
+    q[0], q[-1] = path[0], path[-1]
+    return q
+
+
 def _check_ranking(ranking: np.ndarray, n: int) -> np.ndarray:
     r = np.asarray(ranking)
     if r.ndim != 1 or r.size == 0 or not np.issubdtype(r.dtype, np.integer):
@@ -401,6 +498,6 @@ def user_seed(seed: int, *keys: object) -> int:
 
 
 __all__ = [
-    "KINDS", "MODES", "FeedbackEvent", "NoiseModel", "SimulatedUser", "ZeroGEditorLike",
+    "KINDS", "MODES", "FeedbackEvent", "NoiseModel", "SimulatedUser", "ZeroGEditor", "ZeroGEditorLike",
     "achieved_alpha", "default_featurizer", "slack", "user_seed",
 ]

@@ -1,0 +1,81 @@
+"""Every simulated user x feedback kind through the user contract checker and the
+same-seed-twice determinism check."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from labeling.checks import ContractError, check_determinism, check_event, check_user, synthetic_candidate_set
+from labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser
+from labeling.preferences import PERSONAS, ExpertUser, LinearUser
+from simulation.catalogue import BASE_TASKS
+
+from .test_feedback import ItemSpaceEditor, _phi_of
+
+TASKS = {t.task_id: t for t in BASE_TASKS}
+NOISES = {
+    "clean": NoiseModel(),
+    "noisy": NoiseModel(sigma=0.15, beta=10.0, mistake=0.1, skip=0.1, equal=0.02),
+}
+
+
+def _pref(kind: str):
+    return LinearUser(seed=21) if kind == "linear" else ExpertUser(kind.split(":")[1], use_fk=False)
+
+
+USERS = ["linear"] + [f"expert:{p}" for p in PERSONAS]
+
+
+@pytest.fixture(scope="module")
+def sets():
+    rng = np.random.default_rng(11)
+    return [synthetic_candidate_set(TASKS[t], 10, rng) for t in ("m05-pot", "e04-vase", "h02-scissors")]
+
+
+def _factory(user: str, mode: str, noise: str):
+    def make(seed: int) -> SimulatedUser:
+        return SimulatedUser(_pref(user), mode, alpha=0.5 if mode == "alpha" else 1.0,
+                             noise=NOISES[noise], slack=0.1 if noise == "noisy" else 0.0, seed=seed,
+                             editor=ItemSpaceEditor() if mode == "zerog" else None, featurizer=_phi_of)
+    return make
+
+
+@pytest.mark.parametrize("noise", list(NOISES))
+@pytest.mark.parametrize("mode", ["rerank", "zerog", "alpha"])
+@pytest.mark.parametrize("user", USERS)
+def test_user_contract_and_determinism(sets, user, mode, noise):
+    make = _factory(user, mode, noise)
+    # every user on one task per activity type, in turn (keeps the grid fast)
+    k = (USERS.index(user) + ["rerank", "zerog", "alpha"].index(mode)) % len(sets)
+    for cs in (sets[k],):
+        evs = check_user(make(k), cs, np.random.default_rng(k), rounds=4)
+        assert len(evs) == 6
+        check_determinism(make, seed=100 + k, cs=cs, rounds=4)
+
+
+def test_checker_catches_broken_events(sets):
+    cs = sets[0]
+    pref = LinearUser(seed=21)
+    s = pref.score(cs)
+    ranking = np.argsort(s)
+    ev = SimulatedUser(pref, "rerank").feedback(cs, ranking, np.random.default_rng(0))
+    check_event(ev, cs, ranking, s)
+    fields = {f: getattr(ev, f) for f in FeedbackEvent.__dataclass_fields__}
+    bad = [
+        dict(fields, xi=ev.xi + 0.5),
+        dict(fields, alpha_achieved=ev.alpha_achieved * 0.5 + 0.1),
+        dict(fields, feedback_id=cs.trajectory_ids[(ev.feedback_index + 1) % cs.n]),
+        dict(fields, shown_index=int(ranking[1]), shown_id=cs.trajectory_ids[ranking[1]]),
+        dict(fields, s_best=ev.s_best + 1.0),
+    ]
+    for b in bad:
+        with pytest.raises(ContractError):
+            check_event(FeedbackEvent(**b), cs, ranking, s)
+
+    class Flaky(SimulatedUser):
+        def feedback(self, cs, ranking, rng=None):
+            return super().feedback(cs, ranking, np.random.default_rng())  # ignores the seed
+
+    with pytest.raises(ContractError):
+        check_determinism(lambda seed: Flaky(pref, "rerank", noise=NoiseModel(sigma=0.5)), 0, cs, rounds=20)

@@ -1,0 +1,255 @@
+"""Simulated feedback: re-rank, alpha-informative, zero-G (with an item-space editor), noise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from coactive.errors import ConfigError
+from datasets.candidates import CandidateSet
+from labeling.checks import synthetic_candidate_set
+from labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser, achieved_alpha, slack
+from labeling.preferences import ExpertUser, LinearUser
+from simulation.catalogue import get_task
+from simulation.trajectory import Trajectory
+
+
+@pytest.fixture(scope="module")
+def cs() -> CandidateSet:
+    return synthetic_candidate_set(get_task("e01-eggs"), 25, np.random.default_rng(7))
+
+
+def test_alpha_and_slack_formulas():
+    assert achieved_alpha(1.0, 3.0, 5.0) == pytest.approx(0.5)
+    assert achieved_alpha(5.0, 5.0, 5.0) == 1.0
+    assert slack(1.0, 2.0, 5.0, 0.5) == pytest.approx(1.0)  # 1 + 0.5*4 - 2
+    assert slack(1.0, 4.0, 5.0, 0.5) == 0.0
+
+
+def test_rerank_noiseless_picks_first_better_in_list(cs):
+    user = LinearUser(seed=3)
+    s = user.score(cs)
+    sim = SimulatedUser(user, "rerank", satisfied_tol=None)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        ranking = rng.permutation(cs.n)
+        ev = sim.feedback(cs, ranking, rng)
+        better = [int(i) for i in ranking[1:] if s[i] > s[ranking[0]]]
+        if better:
+            assert ev.kind == "rerank" and ev.feedback_index == better[0]
+            assert ev.s_feedback > ev.s_shown
+        else:
+            assert ev.kind == "none" and ev.feedback_id is None
+
+
+@pytest.mark.parametrize("alpha", [0.1, 0.3, 0.6, 1.0])
+def test_alpha_informative_noiseless_never_below_requested(cs, alpha):
+    for pref in (LinearUser(seed=5), ExpertUser("cautious", use_fk=False)):
+        sim = SimulatedUser(pref, "alpha", alpha=alpha)
+        s = pref.score(cs)
+        rng = np.random.default_rng(1)
+        n_fb = 0
+        for _ in range(30):
+            ranking = rng.permutation(cs.n)
+            ev = sim.feedback(cs, ranking, rng)
+            assert ev.alpha_achieved >= alpha - 1e-12
+            assert ev.xi <= 1e-12 * ev.spread
+            if ev.kind == "alpha":
+                n_fb += 1
+                # the least improvement meeting the target: no candidate between y and ybar
+                # also meets it
+                target = s[ranking[0]] + alpha * (s.max() - s[ranking[0]])
+                meets = s[(s >= target - 1e-12) & (np.arange(cs.n) != ranking[0])]
+                assert ev.s_feedback == pytest.approx(meets.min())
+        assert n_fb > 0
+    # alpha = 1: the feedback is the best candidate
+    pref = LinearUser(seed=5)
+    ev = SimulatedUser(pref, "alpha", alpha=1.0).feedback(cs, np.arange(cs.n), np.random.default_rng(0))
+    assert ev.kind == "none" or ev.s_feedback == pytest.approx(pref.score(cs).max())
+
+
+def test_alpha_with_slack_records_violations(cs):
+    pref = LinearUser(seed=2)
+    sim = SimulatedUser(pref, "alpha", alpha=0.8, slack=0.3)
+    rng = np.random.default_rng(4)
+    evs = [sim.feedback(cs, rng.permutation(cs.n), rng) for _ in range(60)]
+    xis = np.array([e.xi for e in evs])
+    assert np.any(xis > 0), "a slack of 0.3 spreads should sometimes violate alpha"
+    for e in evs:
+        assert e.xi == pytest.approx(max(0.0, e.s_shown + 0.8 * (e.s_best - e.s_shown) - e.s_feedback))
+        # achieved + slack reaches the target (within the drawn slack)
+        if e.kind == "alpha":
+            assert e.meta["slack_drawn"] >= 0
+            assert e.xi <= e.meta["slack_drawn"] + 1e-9
+
+
+def test_satisfied_and_skip(cs):
+    pref = LinearUser(seed=8)
+    s = pref.score(cs)
+    best_first = np.argsort(-s)
+    ev = SimulatedUser(pref, "rerank").feedback(cs, best_first, np.random.default_rng(0))
+    assert ev.satisfied and ev.kind == "none" and ev.alpha_achieved == 1.0 and ev.xi == 0.0
+    sim = SimulatedUser(pref, "rerank", noise=NoiseModel(skip=1.0))
+    ev = sim.feedback(cs, np.argsort(s), np.random.default_rng(0))
+    assert ev.skipped and ev.kind == "none" and ev.s_feedback == ev.s_shown
+    assert ev.alpha_achieved == 0.0 and ev.xi == pytest.approx(ev.s_best - ev.s_shown)
+    # a tolerance of half the spread: satisfied with a middling top
+    mid = np.argsort(s)[cs.n // 2 + 3 :][::-1]
+    ranking = np.concatenate([mid[-1:], np.setdiff1d(np.arange(cs.n), mid[-1:])])
+    ev = SimulatedUser(pref, "rerank", satisfied_tol=0.5).feedback(cs, ranking, np.random.default_rng(0))
+    assert ev.satisfied == bool(s.max() - s[ranking[0]] <= 0.5 * (s.max() - s.min()))
+
+
+def _choice_stats(cs, pref, noise, seed, rounds=300):
+    sim = SimulatedUser(pref, "rerank", noise=noise, satisfied_tol=None)
+    rng = np.random.default_rng(seed)
+    worst_first = np.argsort(pref.score(cs))
+    pos = []
+    for _ in range(rounds):
+        ev = sim.feedback(cs, worst_first, rng)
+        pos.append(-1 if ev.feedback_index is None else int(np.where(worst_first == ev.feedback_index)[0][0]))
+    return np.array(pos)
+
+
+def test_noise_is_relative_to_spread(cs):
+    """The same noise on a user with scores 1000x larger (and on another task's set whose
+    scores differ in scale) gives the same choices: noise is measured in spreads."""
+    noise = NoiseModel(sigma=0.1, beta=20.0, mistake=0.05, equal=0.02)
+    w = LinearUser(seed=11).w_
+    a = _choice_stats(cs, LinearUser(w=w), noise, seed=3)
+    b = _choice_stats(cs, LinearUser(w=1000.0 * w), noise, seed=3)
+    assert np.array_equal(a, b)
+    # another task, phi rescaled by 50: scores 50x larger, same normalised scores up to an
+    # affine map, so the same choices
+    cs2 = CandidateSet(task=get_task("h01-knife"), trajectory_ids=cs.trajectory_ids, phi=50.0 * cs.phi + 3.0)
+    c = _choice_stats(cs2, LinearUser(w=w), noise, seed=3)
+    agree = np.mean(a == c)
+    assert agree > 0.95, agree
+    # and the noise matters: a noiseless user picks otherwise more often
+    d = _choice_stats(cs, LinearUser(w=w), NoiseModel(), seed=3)
+    assert np.mean(a != d) > 0.1
+
+
+def test_noise_knobs_change_choice_statistics(cs):
+    pref = LinearUser(seed=12)
+    s = pref.score(cs)
+    clean = _choice_stats(cs, pref, NoiseModel(), seed=0, rounds=100)
+    assert np.all(clean == clean[0])  # rational and deterministic
+    mistakes = _choice_stats(cs, pref, NoiseModel(mistake=0.5), seed=0, rounds=200)
+    assert len(np.unique(mistakes)) > 1
+    # with a huge "equal" threshold nothing is perceived better
+    eq = _choice_stats(cs, pref, NoiseModel(equal=2.0), seed=0, rounds=20)
+    assert np.all(eq == -1)
+    # low rationality: the user often passes over the better trajectory right below the top
+    ranking = np.argsort(-s)[[5, *range(0, 5), *range(6, cs.n)]]
+    for beta, lo, hi in ((math.inf, 0.0, 0.0), (0.5, 0.3, 0.7)):
+        sim = SimulatedUser(pref, "rerank", noise=NoiseModel(beta=beta), satisfied_tol=None)
+        rng = np.random.default_rng(0)
+        evs = [sim.feedback(cs, ranking, rng) for _ in range(200)]
+        passed_over = np.mean([e.feedback_index != ranking[1] for e in evs])
+        assert lo <= passed_over <= hi, (beta, passed_over)
+
+
+def test_myopia_weighs_later_waypoints():
+    """Two trajectories with the same tilt, one early and one late: a myopic expert minds the
+    late one more; a non-myopic one minds them equally."""
+    task = get_task("e02-wine")  # fragile liquid
+    base = synthetic_candidate_set(task, 1, np.random.default_rng(0)).trajectories[0]
+    n = base.n_waypoints
+    poses = base.item_poses.copy()
+    poses[:, 3:] = [1.0, 0.0, 0.0, 0.0]
+    ang = np.zeros(n)
+    early, late = ang.copy(), ang.copy()
+    early[3:8] = 0.5
+    late[n - 8 : n - 3] = 0.5
+
+    def tilted(a, i):
+        p = poses.copy()
+        p[:, 3] = np.cos(a / 2)
+        p[:, 4] = np.sin(a / 2)
+        return Trajectory(f"{task.task_id}/{i}", task.task_id, task.arm, base.waypoints, base.times, p, "synthetic", i)
+
+    trajs = [tilted(early, 0), tilted(late, 1)]
+    e = ExpertUser(use_fk=False)
+    full = e.score_trajectories(task, trajs)
+    assert full[0] == pytest.approx(full[1])
+    myo = e.score_trajectories(task, trajs, gamma=0.8)
+    assert myo[0] > myo[1] + 0.1
+    with pytest.raises(ConfigError):
+        SimulatedUser(LinearUser(seed=0), "rerank", noise=NoiseModel(gamma=0.9))
+    cs = CandidateSet(task=task, trajectory_ids=("e02-wine/0", "e02-wine/1"), phi=np.zeros((2, 219)),
+                      trajectories=tuple(trajs))
+    ev = SimulatedUser(e, "rerank", noise=NoiseModel(gamma=0.8), satisfied_tol=None).feedback(
+        cs, np.array([1, 0]), np.random.default_rng(0))
+    assert ev.kind == "rerank" and ev.feedback_index == 0  # perceived better, truly equal
+    assert ev.alpha_achieved == 1.0  # y was already optimal (a tie)
+
+
+class ItemSpaceEditor:
+    """A zero-G editor for tests without the planner: lowers and straightens the item along the
+    middle third of the trajectory (item poses only; the expert judges item poses)."""
+
+    def __init__(self, lower_to: float | None = None):
+        self.lower_to = lower_to
+
+    def propose(self, task, y, rng):
+        n = y.n_waypoints
+        out = []
+        for k, h in enumerate((0.02, 0.05, 0.1)):
+            p = y.item_poses.copy()
+            sl = slice(n // 3, 2 * n // 3)
+            p[sl, 3:] = [1.0, 0.0, 0.0, 0.0]
+            floor = task.counter.top_z + task.item.shape.half_height + h
+            p[sl, 2] = np.minimum(p[sl, 2], floor + 0.02 * rng.random())
+            out.append(Trajectory(f"{y.trajectory_id}/zg-{k}", task.task_id, task.arm, y.waypoints,
+                                  y.times, p, "zerog", y.seed, meta={"edit": f"lower-{h}"}))
+        return out
+
+
+def _phi_of(task, trajs):
+    # a real (if crude) feature map for the test: item height and tilt statistics, padded
+    out = np.zeros((len(trajs), 219))
+    for i, t in enumerate(trajs):
+        out[i, 0] = t.item_poses[:, 2].mean()
+        out[i, 1] = np.abs(t.item_poses[:, 4:6]).mean()
+    return out
+
+
+def test_zerog_improves_top_and_falls_back(cs):
+    e = ExpertUser(use_fk=False)
+    s = e.score(cs)
+    sim = SimulatedUser(e, "zerog", editor=ItemSpaceEditor(), featurizer=_phi_of, satisfied_tol=None)
+    rng = np.random.default_rng(0)
+    worst_first = np.argsort(s)
+    ev = sim.feedback(cs, worst_first, rng)
+    assert ev.kind == "zerog" and ev.feedback_trajectory is not None
+    assert ev.s_feedback > ev.s_shown
+    assert ev.feedback_id.startswith(cs.trajectory_ids[worst_first[0]] + "/zg-")
+    assert np.array_equal(ev.feedback_phi, _phi_of(cs.task, [ev.feedback_trajectory])[0])
+    assert ev.s_feedback == pytest.approx(e.score_trajectories(cs.task, [ev.feedback_trajectory])[0])
+
+    class Nothing:
+        def propose(self, task, y, rng):
+            return []
+
+    ev2 = SimulatedUser(e, "zerog", editor=Nothing(), satisfied_tol=None).feedback(cs, worst_first, rng)
+    assert ev2.kind == "rerank" and ev2.requested == "zerog" and "re-ranked" in ev2.note
+
+
+def test_event_validation():
+    with pytest.raises(ConfigError):
+        FeedbackEvent("t", "rerank", 0, "t/0", None, None, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0)
+    with pytest.raises(ConfigError):
+        FeedbackEvent("t", "sideways", 0, "t/0", None, None, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0)
+    with pytest.raises(ConfigError):
+        FeedbackEvent("t", "rerank", 0, "t/0", "t/1", np.zeros(5), 0.0, 1.0, 1.0, 1.0, 1.0, 0.0, feedback_index=1)
+    with pytest.raises(ConfigError):
+        FeedbackEvent("t", "none", 0, "t/0", None, None, 0.0, 0.0, 1.0, 0.0, 0.0, math.nan)
+    with pytest.raises(ConfigError):
+        SimulatedUser(LinearUser(seed=0), "alpha", alpha=0.0)
+    with pytest.raises(ConfigError):
+        SimulatedUser(LinearUser(seed=0), "rerank").feedback(
+            synthetic_candidate_set(get_task("m01-cereal"), 3, np.random.default_rng(0)),
+            np.array([0, 0, 1]))
