@@ -166,8 +166,8 @@ async function post(path, body, what) {
   for (const b of document.querySelectorAll("main button")) b.disabled = true;
   try {
     const { status, data } = await api("POST", path, body);
-    if (status === 201 || status === 200) { setStatus(`Saved ${what}.`); await load(); }
-    else if (status === 409) { setStatus(detailText(data) + " — showing the next one.", true); await load(); }
+    if (status === 201 || status === 200) { await load(); setStatus(`Saved ${what}.`); }
+    else if (status === 409) { await load(); setStatus(detailText(data) + " — showing the next one.", true); }
     else setStatus(`Not saved: ${detailText(data)}`, true);
   } catch (e) {
     setStatus(`Not saved (network problem): ${e}`, true);

@@ -1,0 +1,78 @@
+"""End to end in a real browser: Debian's headless Chromium driven by Playwright against the
+service running as its own process on 127.0.0.1."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from datasets.dataset import Dataset
+from tests.labeling.service._util import ServerProcess
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed"),
+]
+
+
+def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    first_task = next(iter(task_ids))
+    first = task_ids[first_task][0]
+    server = ServerProcess(dataset, "--ratings-per-trajectory", "2").start()
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+            page = browser.new_page(viewport={"width": 1200, "height": 900})
+            page.goto(server.url + "/")
+            # the token is asked once
+            page.wait_for_selector("#login[open]")
+            page.fill("#token-input", tokens["alice"])
+            page.click("#token-save")
+            page.wait_for_function("document.getElementById('progress').textContent === '0 of 12 rated'")
+            assert page.text_content("#item") == "cereal box"
+            assert "Signed in as alice" in page.text_content("#who")
+            # the video plays: enough data, and time moves on
+            page.wait_for_function(
+                "(() => { const v = document.getElementById('likert-video');"
+                " return v.readyState >= 3 && v.currentTime > 0.2; })()", timeout=20000)
+            shot = Path(os.environ.get("COACTIVE_SCREENSHOT", tmp_path / "page.png"))
+            page.screenshot(path=str(shot), full_page=True)
+            assert shot.stat().st_size > 10_000
+
+            page.keyboard.press("4")  # rate with a key press
+            page.wait_for_function("document.getElementById('progress').textContent === '1 of 12 rated'")
+            assert "Saved rating 4" in page.text_content("#status")
+
+            page.reload()  # the token is remembered
+            page.wait_for_function("document.getElementById('progress').textContent === '1 of 12 rated'")
+            assert page.eval_on_selector("#login", "d => d.open") is False
+
+            page.click("button.mode[data-mode=rerank]")
+            page.wait_for_selector("#ranking button.pick")
+            assert page.eval_on_selector_all("#ranking li", "els => els.length") == len(task_ids[first_task])
+            page.wait_for_function(
+                "(() => { const v = document.getElementById('rerank-top');"
+                " return v.readyState >= 2; })()", timeout=20000)
+            pick = page.get_attribute("#ranking button.pick >> nth=1", "data-id")
+            page.click("#ranking button.pick >> nth=1")
+            page.wait_for_function("document.getElementById('status').textContent === 'Saved your pick.'")
+            browser.close()
+    finally:
+        if server.proc.poll() is None:
+            server.stop()
+    ds = Dataset(dataset)
+    labels = ds.read_labels().to_pylist()
+    assert [(r["trajectory_id"], r["labeller"], r["rating"], r["source"]) for r in labels] == [
+        (first, "alice", 4, "human")]
+    fb = ds.read_feedback().to_pylist()
+    assert [(e["kind"], e["task_id"], e["shown_id"], e["feedback_id"], e["labeller"]) for e in fb] == [
+        ("rerank", first_task, first, pick, "alice")]
+    assert pick == task_ids[first_task][2]  # the second pick button is rank 3
