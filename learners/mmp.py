@@ -10,9 +10,11 @@ with Delta(ybar, y) = ||phi(ybar) - phi(y)||_2 (the paper's closeness of traject
 w0 = 0, or the pre-trained ``initial_weights``. ybar_i itself is one of the labels (Delta 0),
 so xi_i >= 0; a zero-G feedback ybar need not be in Y_i.
 
-Solver: block-coordinate Frank-Wolfe on the dual (Lacoste-Julien et al., ICML 2013), one block
-per feedback. In this C-scaled form a block's dual point (a convex combination of
-C (phi(ybar_i) - phi(y))) does not depend on how many examples there are, so when feedback
+Solver: block-coordinate Frank-Wolfe on the dual (Lacoste-Julien et al., ICML 2013) with
+pairwise steps (mass moves from the least to the most violated label of a block, like SMO; it
+converges linearly where plain Frank-Wolfe zig-zags), one block per feedback. In this C-scaled
+form a block's dual point (a convex combination of C (phi(ybar_i) - phi(y))) does not depend
+on how many examples there are, so when feedback
 i + 1 arrives every old block stays dual-feasible: the solver is warm-started from the previous
 round's w and blocks, the new block starts at "ybar_i is right" (contributes 0), and a round runs
 at most ``max_passes`` passes over the blocks, each pass costing sum_i |Y_i| x dim. A round's
@@ -48,10 +50,12 @@ class _Block:
     """(m, dim) phi(ybar) - phi(y) for every label y (the last row is ybar itself: zeros)."""
     loss: np.ndarray
     """(m,) Delta(ybar, y) - w0.psi(y): the margin each label must be beaten by, net of w0."""
+    alpha: np.ndarray
+    """(m,) dual weights on the labels, on the simplex (the dual variables divided by C)."""
     v: np.ndarray
-    """(dim,) this block's share of v = w - w0 (C times a convex combination of psi rows)."""
+    """(dim,) this block's share of v = w - w0: C alpha @ psi."""
     ell: float
-    """This block's share of the dual's linear term (C times the same combination of loss)."""
+    """This block's share of the dual's linear term: C alpha @ loss."""
 
 
 class MMPOnline(Learner):
@@ -132,48 +136,52 @@ class MMPOnline(Learner):
         psi[-1] = 0.0  # ybar itself, exactly
         # The margin (loss) is measured on the learner's own features, the space it ranks in.
         delta = np.linalg.norm(psi, axis=1)
-        self.blocks_.append(
-            _Block(psi=psi, loss=delta - psi @ self.w0_, v=np.zeros_like(self.w0_), ell=0.0)
-        )
+        alpha = np.zeros(len(psi))
+        alpha[-1] = 1.0  # "ybar is right": the block starts contributing nothing
+        self.blocks_.append(_Block(psi=psi, loss=delta - psi @ self.w0_, alpha=alpha,
+                                   v=np.zeros_like(self.w0_), ell=0.0))
         self.n_updates_ += 1
         self._solve()
         return self
 
     def _solve(self) -> None:
-        """Warm-started block-coordinate Frank-Wolfe passes (see the module docstring)."""
+        """Warm-started block-coordinate pairwise Frank-Wolfe passes (module docstring)."""
         C = float(self.C)
         v = self.w_ - self.w0_
-        ell = sum(b.ell for b in self.blocks_)
-        gap = np.inf
         passes = 0
         for passes in range(1, int(self.max_passes) + 1):  # noqa: B007 (recorded below)
-            gap = 0.0
-            hinge = 0.0
+            gap = hinge = 0.0
             for b in self.blocks_:
-                # Loss-augmented argmax: the most violated label of this example.
+                # Loss-augmented argmax: the most violated label of this example ...
                 viol = b.loss - b.psi @ v
-                j = int(np.argmax(viol))
-                v_s = C * b.psi[j]
-                ell_s = C * b.loss[j]
-                g = (ell_s - b.ell) - v @ (v_s - b.v)
-                gap += max(g, 0.0)
-                hinge += max(viol[j], 0.0)
-                if g <= 0.0:
+                s = int(np.argmax(viol))
+                hinge += max(float(viol[s]), 0.0)
+                # ... and, among labels holding dual mass, the least violated one.
+                support = np.flatnonzero(b.alpha > 0.0)
+                a = int(support[np.argmin(viol[support])])
+                # Frank-Wolfe gap of this block: how far its dual point is from optimal.
+                gap += max(C * viol[s] - (b.ell - v @ b.v), 0.0)
+                gain = C * (viol[s] - viol[a])
+                if s == a or gain <= 0.0:
                     continue
-                d = v_s - b.v
-                dd = d @ d
-                step = 1.0 if dd <= 0.0 else min(1.0, g / dd)
+                d = C * (b.psi[s] - b.psi[a])
+                dd = float(d @ d)
+                step = b.alpha[a] if dd <= 0.0 else min(b.alpha[a], gain / dd)
+                # Move dual mass `step` from label a to label s (an SMO-like pair step).
+                b.alpha[a] -= step
+                b.alpha[s] += step
                 v = v + step * d
-                ell += step * (ell_s - b.ell)
                 b.v = b.v + step * d
-                b.ell = b.ell + step * (ell_s - b.ell)
-            # The gap is measured at the pass's start points; it upper-bounds the sub-optimality.
+                b.ell += step * C * (b.loss[s] - b.loss[a])
+            # Gap and hinge are measured as the pass went (the usual BCFW estimate); the final
+            # primal and duality gap below are exact.
             primal = 0.5 * float(v @ v) + C * hinge
             if gap <= self.tol * max(primal, 1e-12):
                 break
         self.w_ = self.w0_ + v
-        viol_final = [float(np.max(b.loss - b.psi @ v)) for b in self.blocks_]
-        self.primal_ = 0.5 * float(v @ v) + C * sum(max(x, 0.0) for x in viol_final)
+        hinge = sum(max(float(np.max(b.loss - b.psi @ v)), 0.0) for b in self.blocks_)
+        self.primal_ = 0.5 * float(v @ v) + C * hinge
+        ell = sum(b.ell for b in self.blocks_)
         self.duality_gap_ = float(self.primal_ - (ell - 0.5 * float(v @ v)))
         self.passes_ = passes
 

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 from coactive.errors import ConfigError, NotFittedError
 from datasets.candidates import CandidateSet
@@ -139,9 +140,12 @@ class OracleSVM(Learner):
             loss, g_s = loss_fn(s)
             return 0.5 * float(w @ w) + C * loss, w + C * (X.T @ g_s)
 
-        res = minimize(fun, np.zeros(X.shape[1]), jac=True, method="L-BFGS-B",
-                       options={"maxiter": int(self.max_iter), "gtol": float(self.tol),
-                                "ftol": 1e-12, "maxcor": 20})
+        # One BLAS thread: the vectors are small, and on a loaded machine a threaded BLAS inside
+        # L-BFGS-B was seen to run 5-10x slower than one thread.
+        with threadpool_limits(limits=1, user_api="blas"):
+            res = minimize(fun, np.zeros(X.shape[1]), jac=True, method="L-BFGS-B",
+                           options={"maxiter": int(self.max_iter), "gtol": float(self.tol),
+                                    "ftol": 1e-12, "maxcor": 20})
         self.w_ = np.asarray(res.x, dtype=np.float64)
         self.n_pairs_ = loss_fn.n_pairs
         self.objective_ = float(res.fun)

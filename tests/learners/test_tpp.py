@@ -1,0 +1,72 @@
+import numpy as np
+import pytest
+
+from learners import TPP
+from learners.metrics import average_regret, regret
+from simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
+
+from .conftest import random_sets
+
+
+def test_update_is_the_papers_rule(candidate_sets, rng):
+    cs = candidate_sets[0]
+    for features in ("all", "robot-arm", "object-object"):
+        sl = slice(0, PHI_DIM) if features == "all" else FEATURE_GROUPS[features]
+        t = TPP(features=features)
+        w = np.zeros(sl.stop - sl.start)
+        for _ in range(5):
+            shown = int(t.rank(cs)[0])
+            fb = rng.normal(size=PHI_DIM)
+            t.update(cs, shown, fb)
+            w = w + (fb[sl] - cs.phi[shown, sl])
+            np.testing.assert_array_equal(t.w_, w)
+            np.testing.assert_allclose(t.score(cs), cs.phi[:, sl] @ w)
+        assert t.n_updates_ == 5
+
+
+def test_zero_weights_rank_in_candidate_order(candidate_sets):
+    cs = candidate_sets[1]
+    assert TPP().rank(cs).tolist() == list(range(cs.n))
+
+
+def test_initial_weights_are_copied_and_sliced(candidate_sets):
+    w0 = np.arange(PHI_DIM, dtype=float)
+    t = TPP(features="robot-arm", initial_weights=w0)
+    assert t.name == "tpp:robot-arm-pretrained"
+    t.update(candidate_sets[0], 0, candidate_sets[0].phi[1])
+    np.testing.assert_array_equal(w0, np.arange(PHI_DIM))  # the parameter is untouched
+    sl = FEATURE_GROUPS["robot-arm"]
+    np.testing.assert_allclose(t.w_, w0[sl] + candidate_sets[0].phi[1, sl] - candidate_sets[0].phi[0, sl])
+
+
+def test_fit_feedback_replays_history(candidate_sets):
+    hist = [(cs, 0, cs.phi[2]) for cs in candidate_sets]
+    a = TPP().fit_feedback(hist)
+    b = TPP()
+    for cs, shown, fb in hist:
+        b.update(cs, shown, fb)
+    np.testing.assert_array_equal(a.w_, b.w_)
+    assert a.name == "tpp-pretrained" and b.name == "tpp"
+
+
+def _linear_user_run(seed: int, rounds: int) -> np.ndarray:
+    """A tiny linear user: s* = w*.phi, feedback = the best candidate (alpha = 1, no noise)."""
+    rng = np.random.default_rng(seed)
+    w_star = rng.normal(size=PHI_DIM)
+    sets = random_sets(rng, n_sets=40, n_candidates=20)
+    tpp, regrets = TPP(), []
+    for _ in range(rounds):
+        cs = sets[int(rng.integers(len(sets)))]
+        s = cs.phi @ w_star
+        shown = int(tpp.rank(cs)[0])
+        regrets.append(regret(s, shown))
+        tpp.update(cs, shown, cs.phi[int(np.argmax(s))])
+    return average_regret(regrets)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_regret_falls_with_rounds_for_a_linear_user(seed):
+    reg = _linear_user_run(seed, rounds=200)
+    # Measured here: REG_200 / REG_10 is about 0.3; the tolerance leaves room for the seed.
+    assert reg[199] < 0.5 * reg[9]
+    assert reg[199] < reg[99] < reg[49]
