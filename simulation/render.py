@@ -8,11 +8,17 @@ visual body whose pose is set each frame from the trajectory's ``item_poses``. B
 scene is the slow part, so one renderer renders many trajectories of its task;
 :func:`get_renderer` keeps a small cache of them.
 
-The camera (:data:`DEFAULT_CAMERA`) stands in front of the robot and to its left, across and
-above the counter, at (2.1, 1.25, 0.75), looking down at (0.45, 0.12, -0.12), a point between
-the item's start (y ~ +0.45) and goal (y ~ -0.10) just above the counter top, with a vertical
-field of view of 50 degrees. From there the carrying (left) arm, the item's whole path, the
-objects on the counter and a person standing across it are all in view.
+The world is the collision scene's (:func:`simulation.scene.world_primitives`) and the joints
+the trajectory does not move sit at :func:`simulation.robot.rest_pose` (the other arm aside,
+head straight, fingers open), so the picture shows the world the planner checked.
+
+The camera (:data:`DEFAULT_CAMERA`) stands in front of the robot and to its left, beyond the
+counter's left end and above head height, at (1.4, 1.7, 1.4), looking down at
+(0.5, 0.1, -0.05): a point between the item's start (y ~ +0.45) and goal (y ~ -0.10) just above
+the counter top (z = -0.15). Its vertical field of view is 50 degrees. From there the carrying
+(left) arm, the item's whole path, the objects on the counter and a person standing across it
+(x ~ 1.35) are all in view; being high, the camera looks over the person rather than through
+them. The robot's right (-y) is on the picture's left.
 
 Lighting: an ambient term plus two directional lights (a key from above and in front, a weak
 fill from the other side); without ambient light lavapipe's pictures are nearly black.
@@ -38,6 +44,8 @@ import numpy as np
 
 from coactive.errors import ConfigError, RenderingUnavailableError
 from simulation.meshes import DecimationSpec, visual_urdf
+from simulation.robot import rest_pose
+from simulation.scene import world_primitives
 from simulation.tasks import Pose, Shape, Task
 from simulation.trajectory import ARM_JOINTS, Trajectory
 
@@ -56,9 +64,8 @@ CODECS: dict[str, tuple[str, str]] = {"vp9": ("libvpx-vp9", ".webm"), "h264": ("
 FLOOR_Z = -0.93
 """Height of the floor in the world frame: the bottom of Baxter's pedestal mesh (-0.924)."""
 
-IDLE_ARM_QPOS: tuple[float, ...] = (-1.0, -2.07, 3.0, 2.55, 0.0, 0.01, 0.0)
-"""The arm that does not carry the item is tucked against the torso (Baxter's tuck pose), in
-:data:`simulation.trajectory.ARM_JOINTS` order."""
+COUNTER_RGB = (0.55, 0.45, 0.35)
+PERSON_RGB = {"legs": (0.2, 0.2, 0.25), "torso": (0.25, 0.35, 0.6), "head": (0.85, 0.7, 0.55)}
 
 
 @dataclass(frozen=True)
@@ -105,7 +112,7 @@ class CameraSpec:
         return m
 
 
-DEFAULT_CAMERA = CameraSpec(position=(2.1, 1.25, 0.75), look_at=(0.45, 0.12, -0.12))
+DEFAULT_CAMERA = CameraSpec(position=(1.4, 1.7, 1.4), look_at=(0.5, 0.1, -0.05))
 
 
 @dataclass(frozen=True)
@@ -220,39 +227,30 @@ class CheckoutRenderer:
 
     # -- scene construction -------------------------------------------------------------
     def _build_world(self) -> None:
-        import sapien
-
         scene, task = self.scene, self.task
         add_lights(scene)
-        c = task.counter
         floor_z = task.person.position[2] if task.person is not None else FLOOR_Z
         self._static_box("floor", (0.5, 0.0, floor_z - 0.01), (6.0, 6.0, 0.02), (0.82, 0.82, 0.8))
-        self._static_box("counter", c.center, c.size, (0.55, 0.45, 0.35))
         self.objects = {}
-        for obj in task.objects:
+        self.person = []
+        colors = {o.name: o.color for o in task.objects}
+        # The collision scene's own list of primitives, so the picture shows what the planner
+        # avoided (the person's capsules included).
+        for prim in world_primitives(task):
+            if prim.role == "counter":
+                rgb = COUNTER_RGB
+            elif prim.role == "person":
+                rgb = PERSON_RGB.get(prim.name.split("/")[-1], PERSON_RGB["torso"])
+            else:
+                rgb = colors.get(prim.name, (0.5, 0.5, 0.5))
             b = scene.create_actor_builder()
-            _add_shape_visual(b, obj.shape, (*obj.color, 1.0))
-            actor = b.build_kinematic(name=f"object:{obj.name}")
-            actor.set_pose(_sapien_pose(obj.pose))
-            self.objects[obj.name] = actor
-        self.person = None
-        if task.person is not None:
-            p = task.person
-            b = scene.create_actor_builder()
-            head_r = 0.11
-            torso_len = max(p.height - 2 * head_r - 2 * p.radius - 0.05, 0.1)
-            torso_z = p.radius + torso_len / 2
-            b.add_capsule_visual(
-                sapien.Pose([0, 0, torso_z], list(_Z_FROM_X)), radius=p.radius,
-                half_length=torso_len / 2,
-                material=sapien.render.RenderMaterial(base_color=[0.25, 0.35, 0.6, 1.0]),
-            )
-            b.add_sphere_visual(
-                sapien.Pose([0, 0, p.height - head_r]), radius=head_r,
-                material=sapien.render.RenderMaterial(base_color=[0.85, 0.7, 0.55, 1.0]),
-            )
-            self.person = b.build_kinematic(name="person")
-            self.person.set_pose(sapien.Pose(list(p.position)))
+            _add_shape_visual(b, prim.shape, (*rgb, 1.0))
+            actor = b.build_kinematic(name=f"{prim.role}:{prim.name}")
+            actor.set_pose(_sapien_pose(prim.pose))
+            if prim.role == "object":
+                self.objects[prim.name] = actor
+            elif prim.role == "person":
+                self.person.append(actor)
 
     def _static_box(self, name, center, size, rgb) -> None:
         import sapien
@@ -279,8 +277,7 @@ class CheckoutRenderer:
         self._joint_index = {j.name: i for i, j in enumerate(robot.get_active_joints())}
         self._links = {link.name: link for link in robot.get_links()}
         q = np.zeros(robot.dof)
-        idle = "right" if self.task.arm == "left" else "left"
-        for name, v in zip(ARM_JOINTS[idle], IDLE_ARM_QPOS, strict=True):
+        for name, v in rest_pose(self.task.arm).items():
             q[self._joint_index[name]] = v
         robot.set_qpos(q)
         return robot
@@ -463,6 +460,7 @@ def write_video(
             container.mux(stream.encode(None))
         if count == 0:
             raise ConfigError("no frames to write")
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; videos are served to browsers
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -515,7 +513,8 @@ __all__ = [
     "CODECS",
     "DEFAULT_CAMERA",
     "FLOOR_Z",
-    "IDLE_ARM_QPOS",
+    "COUNTER_RGB",
+    "PERSON_RGB",
     "INSTALL_HINT",
     "CameraSpec",
     "CheckoutRenderer",
