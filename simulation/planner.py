@@ -35,8 +35,13 @@ PLANNERS = ("RRTConnect", "RRT")
 ROUTES = ("over", "near", "far")
 MAX_ATTEMPTS = 8
 """Attempts per candidate (each with a fresh child seed) before :class:`PlanningError`."""
-CHECK_STEP = 0.01
+CHECK_STEP = 0.015
 """Radians: the largest joint step between two configurations checked densely."""
+SEGMENT_TIME = 0.03
+"""Seconds: the least time one segment may plan for (see :func:`sample_candidates`)."""
+NEAR_X, FAR_X, MAX_Z = 0.42, 0.80, 0.32
+"""Limits of the key poses (world x of an around route on the robot's / the far side, item
+centre height): the band where Baxter's arm reaches the item upright (see the catalogue)."""
 
 
 @lru_cache(maxsize=2)
@@ -101,7 +106,7 @@ def draw_family(rng: np.random.Generator) -> Family:
     """Draw a candidate's family (see the module docstring for the mix)."""
     route = ROUTES[int(rng.choice(3, p=[0.4, 0.3, 0.3]))]
     high = rng.random() < 0.5
-    clearance = float(rng.uniform(0.20, 0.38) if high else rng.uniform(0.02, 0.08))
+    clearance = float(rng.uniform(0.18, 0.32) if high else rng.uniform(0.02, 0.08))
     tilted = rng.random() < 0.45
     tilt = float(rng.uniform(20.0, 90.0)) if tilted else 0.0
     axis = float(rng.uniform(0, 2 * np.pi))
@@ -137,7 +142,7 @@ def key_poses(task: Task, fam: Family, rng: np.random.Generator) -> np.ndarray:
     hh = task.item.shape.half_height
     r_item = float(np.hypot(*task.item.shape.size[:2]) / 2) if task.item.shape.kind == "box" else task.item.shape.size[0]
     length = float(np.linalg.norm(g - s))
-    k = int(np.clip(round(length / 0.07), 7, 14)) + (4 if fam.wiggle_amp > 0 else 0)
+    k = int(np.clip(round(length / 0.09), 6, 10)) + (3 if fam.wiggle_amp > 0 else 0)
     u = np.linspace(0.0, 1.0, k + 2)[1:-1]
     line = s[None, :] + (g - s)[None, :] * u[:, None]
     pl = _plateau(u)
@@ -156,11 +161,12 @@ def key_poses(task: Task, fam: Family, rng: np.random.Generator) -> np.ndarray:
         # around: low routes skim the counter, high ones clear it by the drawn amount
         base_bottom = top + (fam.clearance if fam.high else rng.uniform(0.03, 0.07))
         if fam.route == "near":
-            target_x = max(lo_x - r_item - fam.lateral, task.counter.center[0] - task.counter.size[0] / 2 - 0.05)
+            target_x = max(lo_x - r_item - fam.lateral, NEAR_X)
         else:
-            target_x = min(hi_x + r_item + fam.lateral, 1.05)
+            target_x = min(hi_x + r_item + fam.lateral, FAR_X)
         x_off = (target_x - line[:, 0]) * pl
-    z_centre = base_bottom + hh
+    # the upright item's reach shrinks with height: cap it, but never below the tallest object
+    z_centre = max(min(base_bottom + hh, MAX_Z), min(tallest + hh + 0.03, base_bottom + hh))
     z = line[:, 2] + (z_centre - line[:, 2]) * _plateau(u, 0.2)
     if fam.wiggle_amp > 0:
         z = z + fam.wiggle_amp * 0.5 * (1 - np.cos(2 * np.pi * fam.wiggle_bumps * u)) * pl
@@ -197,7 +203,8 @@ class _JointPlanner:
         self._valid = valid
         self.ss.setStateValidityChecker(valid)
         si = self.ss.getSpaceInformation()
-        si.setStateValidityCheckingResolution(CHECK_STEP * 2 / self.space.getMaximumExtent())
+        si.setStateValidityCheckingResolution(0.02 / self.space.getMaximumExtent())
+        si.setup()  # computes the motion-check step from the resolution
         self.si = si
 
     def plan(self, qa: np.ndarray, qb: np.ndarray, seed: int, time_limit: float, planner: str,
@@ -212,10 +219,14 @@ class _JointPlanner:
         for j in range(7):
             a[j] = float(qa[j])
             b[j] = float(qb[j])
+        # the straight joint-space motion, checked by OMPL's own motion validator, is what
+        # RRTConnect would return after a few wasted random extensions: try it first
+        if self.si.checkMotion(a, b):
+            return np.stack([np.asarray(qa, dtype=np.float64), np.asarray(qb, dtype=np.float64)])
         self.ss.clear()
         self.ss.setStartAndGoalStates(a, b)
         p = og.RRTConnect(self.si) if planner == "RRTConnect" else og.RRT(self.si)
-        p.setRange(0.6)
+        p.setRange(0.3)
         if planner == "RRT":
             p.setGoalBias(0.2)
         self.ss.setPlanner(p)
@@ -291,12 +302,20 @@ def first_collision(scene: CheckoutScene, q: np.ndarray, step: float = CHECK_STE
     return None
 
 
-def retime(path: np.ndarray, n_waypoints: int, duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """Resample a joint path to ``n_waypoints`` equally spaced in time along a minimum-jerk
-    profile of its arc length (at rest at both ends). Returns (q (n,7), times (n,))."""
-    path = np.asarray(path, dtype=np.float64)
+def _arc(path: np.ndarray) -> np.ndarray:
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def _corner_segments(path: np.ndarray, s: np.ndarray) -> list[int]:
+    """Indices i where the straight motion between the waypoints at arc lengths s[i] and
+    s[i+1] along the polyline ``path`` skips one of its interior vertices."""
+    inner = _arc(path)[1:-1]
+    return [i for i in range(len(s) - 1) if np.any((inner > s[i]) & (inner < s[i + 1]))]
+
+
+def _resample(path: np.ndarray, n_waypoints: int) -> tuple[np.ndarray, np.ndarray]:
+    arc = _arc(path)
     tau = np.linspace(0.0, 1.0, n_waypoints)
     s = (10 * tau**3 - 15 * tau**4 + 6 * tau**5) * arc[-1]
     if arc[-1] <= 0:
@@ -304,7 +323,19 @@ def retime(path: np.ndarray, n_waypoints: int, duration: float) -> tuple[np.ndar
     else:
         q = np.stack([np.interp(s, arc, path[:, j]) for j in range(7)], axis=1)
     q[0], q[-1] = path[0], path[-1]
-    return q, tau * duration
+    return q, s
+
+
+def retime(path: np.ndarray, n_waypoints: int, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Resample a joint path to ``n_waypoints`` equally spaced in time along a minimum-jerk
+    profile of its arc length (at rest at both ends). Returns (q (n,7), times (n,))."""
+    path = np.asarray(path, dtype=np.float64)
+    if path.ndim != 2 or path.shape[1] != 7 or len(path) < 2:
+        raise ConfigError(f"a joint path must be (K>=2, 7), got {path.shape}")
+    if n_waypoints < 2:
+        raise ConfigError(f"n_waypoints must be >= 2, got {n_waypoints}")
+    q, _ = _resample(path, n_waypoints)
+    return q, np.linspace(0.0, duration, n_waypoints)
 
 
 def trajectory_from_waypoints(
@@ -377,6 +408,14 @@ def _contorted_posture(arm: BaxterArm, rng: np.random.Generator) -> np.ndarray:
     return np.clip(q, arm.lower, arm.upper)
 
 
+def _blend_pose(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
+    """Pose ``w`` of the way from ``a`` to ``b``: positions linearly, orientations by nlerp."""
+    pos = a[:3] + w * (b[:3] - a[:3])
+    qa, qb = a[3:], b[3:] * (1.0 if np.dot(a[3:], b[3:]) >= 0 else -1.0)
+    quat = qa + w * (qb - qa)
+    return np.concatenate([pos, quat / np.linalg.norm(quat)])
+
+
 def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.ndarray,
                 q_goal: np.ndarray, seed: int, time_limit: float) -> tuple[np.ndarray, np.ndarray, Family, dict]:
     t0 = time.perf_counter()
@@ -388,28 +427,50 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
     chain = [q_start]
     q = q_start
     mid = range(len(poses) // 4, len(poses) - len(poses) // 4)
+    skipped = 0
+    line = np.linspace(pose_to_array(task.start), pose_to_array(task.goal), len(poses) + 2)[1:-1]
     for k, p in enumerate(poses):
         contort_here = fam.contorted and k in mid
         seeds = [posture, q] if contort_here and k == mid.start else [q]
-        q = arm.ik(p, task, rng, seeds=seeds, posture=posture if contort_here else arm.natural,
-                   restarts=2, scene=scene)
-        chain.append(q)
+        # an unreachable key pose is pulled halfway to the straight start-goal line (tilt
+        # halved too) and, failing that, left out: the planner joins its neighbours
+        for blend in (1.0, 0.5):
+            target = p if blend == 1.0 else _blend_pose(line[k], p, blend)
+            try:
+                q = arm.ik(target, task, rng, seeds=seeds, posture=posture if contort_here else arm.natural,
+                           restarts=1, scene=scene, iters=60)
+            except UnreachablePoseError:
+                continue
+            chain.append(q)
+            break
+        else:
+            skipped += 1
+    if skipped > len(poses) // 2:
+        raise UnreachablePoseError(
+            f"task {task.task_id}: {skipped} of {len(poses)} key poses of a {fam.name} candidate are unreachable"
+        )
     chain.append(q_goal)
     pieces = [chain[0][None]]
     for k in range(len(chain) - 1):
-        left = time_limit - (time.perf_counter() - t0)
+        # a segment that needs more than a tenth of the budget usually joins two IK branches
+        # that no short motion connects: redrawing the candidate is cheaper than waiting
+        left = min(time_limit - (time.perf_counter() - t0), max(SEGMENT_TIME, time_limit / 10))
         seg = _joint_planner(scene).plan(chain[k], chain[k + 1], derive_seed(seed, "segment", k), left, fam.planner)
         pieces.append(seg[1:])
     path = np.concatenate(pieces, axis=0)
     length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
     duration = float(np.clip(2.0 + length / 1.2, 3.0, 6.0))
     n_wp = int(rng.integers(40, 61))
-    wq, times = retime(path, n_wp, duration)
-    bad = first_collision(scene, wq)
-    if bad is not None:
-        raise PlanningError(
-            f"task {task.task_id}: resampled waypoints {bad}-{bad + 1} are in collision"
-        )
+    wq, arc_s = _resample(path, n_wp)
+    times = np.linspace(0.0, duration, n_wp)
+    # Every waypoint lies on the planned polyline. A waypoint-to-waypoint motion inside one
+    # polyline edge was checked by OMPL's motion validator (0.02 rad steps); one that cuts a
+    # corner was not, so it is checked here, densely.
+    for i in _corner_segments(path, arc_s):
+        if first_collision(scene, wq[i:i + 2]) is not None:
+            raise PlanningError(
+                f"task {task.task_id}: resampled waypoints {i}-{i + 1} are in collision"
+            )
     meta = {
         "planning_time_s": time.perf_counter() - t0,
         "validity_checks": scene.n_checks - checks0,

@@ -258,7 +258,7 @@ class BaxterArm:
         posture: np.ndarray,
         *,
         iters: int = 120,
-        damping: float = 1e-2,
+        damping: float = 1e-1,
         tol: float = 1e-4,
         posture_gain: float = 0.05,
     ) -> tuple[np.ndarray, float]:
@@ -270,25 +270,32 @@ class BaxterArm:
         q = np.clip(q0.astype(np.float64), self.lower, self.upper)
         eye6 = np.eye(6)
         err_norm = np.inf
-        for it in range(iters):
+        best, since_best = np.inf, 0
+        for _ in range(iters):
             pin.forwardKinematics(m, d, q)
             cur = pin.updateFramePlacement(m, d, fid)
             err = pin.log6(cur.actInv(target)).vector  # in the local frame
             err_norm = float(np.linalg.norm(err))
             if err_norm < tol:
                 break
+            # stalled (against a joint limit or out of reach): give up early, a restart is cheaper
+            if err_norm < 0.98 * best:
+                best, since_best = err_norm, 0
+            else:
+                since_best += 1
+                if since_best >= 8:
+                    break
             jac = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL)
-            # the damped pseudo-inverse's null space is not exact, so the posture pull would
-            # bias the answer; it acts only while far from the target, then damping drops
-            near = err_norm < 1e-2 or it > iters // 2
-            lam = damping * 1e-2 if near else damping
-            jjt = jac @ jac.T + lam * eye6
-            jpinv = jac.T @ np.linalg.solve(jjt, eye6)
-            dq = jpinv @ err
-            if not near:
+            # damping shrinks with the error: robust far away, quadratic convergence near
+            a = jac @ jac.T + (damping * min(1.0, err_norm) ** 2 + 1e-9) * eye6
+            if err_norm > 10 * tol:
                 # null-space pull towards the preferred posture (keeps solutions natural or,
-                # with a contorted posture, deliberately not)
-                dq += (np.eye(7) - jpinv @ jac) @ (posture_gain * (posture - q))
+                # with a contorted posture, deliberately not); N z = z - J^T A^-1 J z
+                z = posture_gain * (posture - q)
+                sol = np.linalg.solve(a, np.column_stack([err, jac @ z]))
+                dq = jac.T @ sol[:, 0] + z - jac.T @ sol[:, 1]
+            else:
+                dq = jac.T @ np.linalg.solve(a, err)
             step = np.max(np.abs(dq))
             if step > 0.5:
                 dq *= 0.5 / step
@@ -306,6 +313,7 @@ class BaxterArm:
         restarts: int = 12,
         scene: CheckoutScene | None = None,
         tol: float = 1e-4,
+        iters: int = 120,
     ) -> np.ndarray:
         """A collision-free configuration holding the item at ``item_pose``.
 
@@ -322,7 +330,7 @@ class BaxterArm:
         best_collides = False
         for k in range(len(guesses) + restarts):
             q0 = guesses[k] if k < len(guesses) else rng.uniform(self.lower, self.upper)
-            q, res = self._dls(target, q0, posture, tol=tol)
+            q, res = self._dls(target, q0, posture, tol=tol, iters=iters)
             if res < 10 * tol:
                 if not scene.in_collision(q):
                     return q
