@@ -18,7 +18,9 @@ import numpy as np
 from coactive.errors import ConfigError
 
 
-def regret_bound(T: int | None, R: float, norm_w: float, alpha: float, xi: np.ndarray) -> np.ndarray:
+def regret_bound(
+    T: int | None, R: float, norm_w: float, alpha: float, xi: np.ndarray
+) -> np.ndarray:
     """The bound at T = 1..len(xi) (or 1..T when ``T`` is given, T <= len(xi)), shape (T,)."""
     xi = np.asarray(xi, dtype=np.float64)
     if xi.ndim != 1 or xi.size == 0:

@@ -32,7 +32,9 @@ def _fail(msg: str) -> None:
     raise ContractError(msg)
 
 
-def check_event(ev: FeedbackEvent, cs, ranking: np.ndarray, scores: np.ndarray | None = None) -> None:
+def check_event(
+    ev: FeedbackEvent, cs, ranking: np.ndarray, scores: np.ndarray | None = None
+) -> None:
     """Check one event against the candidate set it answers (and the user's true scores)."""
     if not isinstance(ev, FeedbackEvent):
         _fail(f"feedback must return a FeedbackEvent, got {type(ev).__name__}")
@@ -41,7 +43,10 @@ def check_event(ev: FeedbackEvent, cs, ranking: np.ndarray, scores: np.ndarray |
     if ev.kind not in KINDS:
         _fail(f"kind {ev.kind!r} not in {KINDS}")
     if ev.shown_index != int(ranking[0]) or ev.shown_id != cs.trajectory_ids[ev.shown_index]:
-        _fail(f"shown {ev.shown_index}/{ev.shown_id!r} is not the top of the ranking ({int(ranking[0])})")
+        _fail(
+            f"shown {ev.shown_index}/{ev.shown_id!r} is not the top of the ranking "
+            f"({int(ranking[0])})"
+        )
     if ev.kind in ("rerank", "alpha"):
         if ev.feedback_index is None or not 0 <= ev.feedback_index < cs.n:
             _fail(f"feedback_index {ev.feedback_index} is not a candidate index")
@@ -67,11 +72,19 @@ def check_event(ev: FeedbackEvent, cs, ranking: np.ndarray, scores: np.ndarray |
         _fail("a skipped round must carry no feedback")
     if ev.satisfied and ev.kind != "none":
         _fail("a satisfied user gives no feedback")
-    if not math.isclose(ev.alpha_achieved, achieved_alpha(ev.s_shown, ev.s_feedback, ev.s_best),
-                        rel_tol=1e-9, abs_tol=1e-12):
+    if not math.isclose(
+        ev.alpha_achieved,
+        achieved_alpha(ev.s_shown, ev.s_feedback, ev.s_best),
+        rel_tol=1e-9,
+        abs_tol=1e-12,
+    ):
         _fail(f"alpha_achieved {ev.alpha_achieved} disagrees with the recorded scores")
-    if not math.isclose(ev.xi, slack(ev.s_shown, ev.s_feedback, ev.s_best, ev.alpha_requested),
-                        rel_tol=1e-9, abs_tol=1e-12):
+    if not math.isclose(
+        ev.xi,
+        slack(ev.s_shown, ev.s_feedback, ev.s_best, ev.alpha_requested),
+        rel_tol=1e-9,
+        abs_tol=1e-12,
+    ):
         _fail(f"xi {ev.xi} disagrees with the recorded scores")
     if scores is not None:
         s = np.asarray(scores, dtype=np.float64)
@@ -84,7 +97,9 @@ def check_event(ev: FeedbackEvent, cs, ranking: np.ndarray, scores: np.ndarray |
             _fail("s_best is below s_shown")
 
 
-def check_user(user: FeedbackSource, cs, rng: np.random.Generator, *, rounds: int = 5) -> list[FeedbackEvent]:
+def check_user(
+    user: FeedbackSource, cs, rng: np.random.Generator, *, rounds: int = 5
+) -> list[FeedbackEvent]:
     """Run ``rounds`` feedback rounds on random rankings of ``cs`` and check every event.
 
     Users with a ``preference`` attribute also get their recorded scores checked against it.
@@ -105,11 +120,26 @@ def check_user(user: FeedbackSource, cs, rng: np.random.Generator, *, rounds: in
 
 def _event_key(ev: FeedbackEvent) -> tuple:
     phi = None if ev.feedback_phi is None else ev.feedback_phi.tobytes()
-    return (ev.task_id, ev.kind, ev.shown_index, ev.feedback_id, phi, ev.s_shown, ev.s_feedback,
-            ev.s_best, ev.alpha_achieved, ev.xi, ev.skipped, ev.satisfied, ev.feedback_index)
+    return (
+        ev.task_id,
+        ev.kind,
+        ev.shown_index,
+        ev.feedback_id,
+        phi,
+        ev.s_shown,
+        ev.s_feedback,
+        ev.s_best,
+        ev.alpha_achieved,
+        ev.xi,
+        ev.skipped,
+        ev.satisfied,
+        ev.feedback_index,
+    )
 
 
-def check_determinism(factory: Callable[[int], FeedbackSource], seed: int, cs, *, rounds: int = 8) -> None:
+def check_determinism(
+    factory: Callable[[int], FeedbackSource], seed: int, cs, *, rounds: int = 8
+) -> None:
     """Two users built by ``factory(seed)``, each asked ``rounds`` times (with rankings and
     per-round generators drawn from ``seed``), must give the same events."""
 
@@ -153,19 +183,41 @@ def synthetic_candidate_set(task: Task, n: int, rng: np.random.Generator):
         pos[:, 2] += hump * bump + wiggle * np.sin(6 * np.pi * t) * bump
         ang = tilt * bump
         axis = np.array([1.0, 0.0, 0.0]) if rng.random() < 0.5 else np.array([0.0, 1.0, 0.0])
-        quat = np.concatenate([np.cos(ang / 2)[:, None], np.sin(ang / 2)[:, None] * axis[None]], axis=1)
+        quat = np.concatenate(
+            [np.cos(ang / 2)[:, None], np.sin(ang / 2)[:, None] * axis[None]], axis=1
+        )
         mid = rng.uniform(0.2, 0.8, size=7)
         amp = rng.uniform(0.0, 0.25, size=7)
-        u = np.clip(mid[None] + amp[None] * np.sin(np.pi * t)[:, None] * rng.choice([-1, 1], 7), 0.0, 1.0)
+        u = np.clip(
+            mid[None] + amp[None] * np.sin(np.pi * t)[:, None] * rng.choice([-1, 1], 7), 0.0, 1.0
+        )
         q = JOINT_LOWER + u * (JOINT_UPPER - JOINT_LOWER)
-        trajs.append(Trajectory(
-            trajectory_id=f"{task.task_id}/{i}", task_id=task.task_id, arm=task.arm, waypoints=q,
-            times=t * rng.uniform(2.0, 6.0), item_poses=np.concatenate([pos, quat], axis=1),
-            planner="synthetic", seed=int(i), family="synthetic",
-        ))
+        trajs.append(
+            Trajectory(
+                trajectory_id=f"{task.task_id}/{i}",
+                task_id=task.task_id,
+                arm=task.arm,
+                waypoints=q,
+                times=t * rng.uniform(2.0, 6.0),
+                item_poses=np.concatenate([pos, quat], axis=1),
+                planner="synthetic",
+                seed=int(i),
+                family="synthetic",
+            )
+        )
     phi = rng.standard_normal((n, PHI_DIM))
-    return CandidateSet(task=task, trajectory_ids=tuple(t.trajectory_id for t in trajs), phi=phi,
-                        trajectories=tuple(trajs))
+    return CandidateSet(
+        task=task,
+        trajectory_ids=tuple(t.trajectory_id for t in trajs),
+        phi=phi,
+        trajectories=tuple(trajs),
+    )
 
 
-__all__ = ["ContractError", "check_determinism", "check_event", "check_user", "synthetic_candidate_set"]
+__all__ = [
+    "ContractError",
+    "check_determinism",
+    "check_event",
+    "check_user",
+    "synthetic_candidate_set",
+]

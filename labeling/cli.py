@@ -7,7 +7,9 @@ import argparse
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    label = subparsers.add_parser("label", help="label trajectories: simulated users or the web service")
+    label = subparsers.add_parser(
+        "label", help="label trajectories: simulated users or the web service"
+    )
     label_sub = label.add_subparsers(dest="label_command", metavar="COMMAND")
     sim = label_sub.add_parser(
         "simulate",
@@ -19,11 +21,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     sim.add_argument("--dataset", required=True, help="dataset directory")
-    sim.add_argument("--user", choices=("expert", "linear"), default="expert", help="preference model")
+    sim.add_argument(
+        "--user", choices=("expert", "linear"), default="expert", help="preference model"
+    )
     sim.add_argument("--persona", default="default", help="expert persona (default: default)")
     sim.add_argument("--seed", type=int, default=0, help="labeller seed (and w* for --user linear)")
-    sim.add_argument("--noise", type=float, default=0.1,
-                     help="rating noise, in units of the task's score spread (default 0.1)")
+    sim.add_argument(
+        "--noise",
+        type=float,
+        default=0.1,
+        help="rating noise, in units of the task's score spread (default 0.1)",
+    )
     sim.add_argument("--bias", type=float, default=0.0, help="rating bias in points (default 0)")
     sim.add_argument("--tasks", default=None, help="ID,ID,... (default every task)")
     sim.set_defaults(func=_simulate)
@@ -50,8 +58,15 @@ def _simulate(args: argparse.Namespace) -> int:
         return 2
     ds = Dataset(args.dataset)
     tasks = None if args.tasks is None else [t for t in args.tasks.split(",") if t]
-    table = label_dataset(ds, args.user, persona=args.persona, seed=args.seed, noise=args.noise,
-                          bias=args.bias, task_ids=tasks)
+    table = label_dataset(
+        ds,
+        args.user,
+        persona=args.persona,
+        seed=args.seed,
+        noise=args.noise,
+        bias=args.bias,
+        task_ids=tasks,
+    )
     ratings = np.asarray(table.column("rating").to_numpy())
     n_tasks = len(set(table.column("task_id").to_pylist()))
     labeller = table.column("labeller")[0].as_py() if table.num_rows else "-"

@@ -185,8 +185,12 @@ class NoiseModel:
     @property
     def is_noiseless(self) -> bool:
         return (
-            self.sigma == 0 and math.isinf(self.beta) and self.mistake == 0 and self.skip == 0
-            and self.equal == 0 and self.gamma == 1.0
+            self.sigma == 0
+            and math.isinf(self.beta)
+            and self.mistake == 0
+            and self.skip == 0
+            and self.equal == 0
+            and self.gamma == 1.0
         )
 
 
@@ -232,7 +236,9 @@ class SimulatedUser(FeedbackSource):
         featurizer: Featurizer | None = None,
     ) -> None:
         if not isinstance(preference, PreferenceModel):
-            raise ConfigError(f"preference must be a PreferenceModel, got {type(preference).__name__}")
+            raise ConfigError(
+                f"preference must be a PreferenceModel, got {type(preference).__name__}"
+            )
         if feedback not in MODES:
             raise ConfigError(f"feedback must be one of {MODES}, got {feedback!r}")
         if not 0.0 < alpha <= 1.0:
@@ -279,9 +285,15 @@ class SimulatedUser(FeedbackSource):
             ok = not ok
         return ok
 
-    def perceived(self, cs: CandidateSet, scores: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def perceived(
+        self, cs: CandidateSet, scores: np.ndarray, rng: np.random.Generator
+    ) -> np.ndarray:
         """(n,) the normalised scores the user perceives: myopic, plus Gaussian noise."""
-        base = scores if self.noise.gamma == 1.0 else self.preference.score_myopic(cs, self.noise.gamma)
+        base = (
+            scores
+            if self.noise.gamma == 1.0
+            else self.preference.score_myopic(cs, self.noise.gamma)
+        )
         u = normalised(base)
         if self.noise.sigma > 0:
             u = u + self.noise.sigma * rng.standard_normal(u.shape[0])
@@ -295,25 +307,51 @@ class SimulatedUser(FeedbackSource):
         ranking = _check_ranking(ranking, cs.n)
         s = np.asarray(self.preference.score(cs), dtype=np.float64)
         if s.shape != (cs.n,):
-            raise CoactiveError(f"preference returned scores of shape {s.shape}, expected ({cs.n},)")
+            raise CoactiveError(
+                f"preference returned scores of shape {s.shape}, expected ({cs.n},)"
+            )
         top = int(ranking[0])
         sp = spread(s)
         s_best = float(s.max())
 
-        def event(kind: str, idx: int | None, *, s_fb: float | None = None, phi=None, traj=None,
-                  fid: str | None = None, note: str = "", skipped=False, satisfied=False, meta=None):
+        def event(
+            kind: str,
+            idx: int | None,
+            *,
+            s_fb: float | None = None,
+            phi=None,
+            traj=None,
+            fid: str | None = None,
+            note: str = "",
+            skipped=False,
+            satisfied=False,
+            meta=None,
+        ):
             if kind in ("rerank", "alpha"):
                 s_fb, phi, fid = float(s[idx]), cs.phi[idx], cs.trajectory_ids[idx]
             elif kind == "none":
                 s_fb = float(s[top])
             return FeedbackEvent(
-                task_id=cs.task_id, kind=kind, shown_index=top, shown_id=cs.trajectory_ids[top],
-                feedback_id=fid, feedback_phi=phi, s_shown=float(s[top]), s_feedback=float(s_fb),
-                s_best=s_best, alpha_requested=self.alpha,
+                task_id=cs.task_id,
+                kind=kind,
+                shown_index=top,
+                shown_id=cs.trajectory_ids[top],
+                feedback_id=fid,
+                feedback_phi=phi,
+                s_shown=float(s[top]),
+                s_feedback=float(s_fb),
+                s_best=s_best,
+                alpha_requested=self.alpha,
                 alpha_achieved=achieved_alpha(float(s[top]), float(s_fb), s_best),
-                xi=slack(float(s[top]), float(s_fb), s_best, self.alpha), skipped=skipped,
-                satisfied=satisfied, feedback_index=idx, feedback_trajectory=traj,
-                requested=self.mode, spread=sp, note=note, meta=dict(meta or {}),
+                xi=slack(float(s[top]), float(s_fb), s_best, self.alpha),
+                skipped=skipped,
+                satisfied=satisfied,
+                feedback_index=idx,
+                feedback_trajectory=traj,
+                requested=self.mode,
+                spread=sp,
+                note=note,
+                meta=dict(meta or {}),
             )
 
         satisfied = self.satisfied_tol is not None and (s_best - s[top]) <= self.satisfied_tol * sp
@@ -329,7 +367,9 @@ class SimulatedUser(FeedbackSource):
             meta = {"slack_drawn": xi_u * sp}
             # the least improvement that meets the target: feedback is informative by alpha,
             # not by more, so the alpha sweep means something
-            order = [int(i) for i in np.argsort(u, kind="stable") if int(i) != top and u[i] > u[top]]
+            order = [
+                int(i) for i in np.argsort(u, kind="stable") if int(i) != top and u[i] > u[top]
+            ]
             for i in order:
                 if self._judge(float(u[i] - target), rng, strict=False):
                     return event("alpha", i, meta=meta)
@@ -362,7 +402,9 @@ class SimulatedUser(FeedbackSource):
         phi = np.asarray(featurizer(cs.task, edits), dtype=np.float64)
         if phi.shape != (len(edits), PHI_DIM):
             raise CoactiveError(f"featurizer gave {phi.shape}, expected ({len(edits)}, {PHI_DIM})")
-        s_new = np.asarray(self.preference.score_trajectories(cs.task, edits, phi), dtype=np.float64)
+        s_new = np.asarray(
+            self.preference.score_trajectories(cs.task, edits, phi), dtype=np.float64
+        )
         sp = spread(s)
         # the user keeps the edit they perceive best, if it beats y by more than "equal"
         u_new = (s_new - s[top]) / sp
@@ -371,9 +413,15 @@ class SimulatedUser(FeedbackSource):
         j = int(np.argmax(u_new))
         if not self._judge(float(u_new[j]), rng, strict=True):
             return None
-        return event("zerog", None, s_fb=float(s_new[j]), phi=phi[j], traj=edits[j],
-                     fid=edits[j].trajectory_id, meta={"edit": edits[j].meta.get("edit", ""),
-                                                       "n_edits": len(edits)})
+        return event(
+            "zerog",
+            None,
+            s_fb=float(s_new[j]),
+            phi=phi[j],
+            traj=edits[j],
+            fid=edits[j].trajectory_id,
+            meta={"edit": edits[j].meta.get("edit", ""), "n_edits": len(edits)},
+        )
 
 
 class ZeroGEditorLike:
@@ -399,12 +447,23 @@ class ZeroGEditor(ZeroGEditorLike):
 
     EDITS: tuple[str, ...] = ("upright", "raise", "lower", "away")
 
-    def __init__(self, fractions: Sequence[float] = (0.35, 0.5, 0.65), *, raise_by: float = 0.10,
-                 lower_by: float = 0.08, away_by: float = 0.15, time_limit: float = 0.3) -> None:
+    def __init__(
+        self,
+        fractions: Sequence[float] = (0.35, 0.5, 0.65),
+        *,
+        raise_by: float = 0.10,
+        lower_by: float = 0.08,
+        away_by: float = 0.15,
+        time_limit: float = 0.3,
+    ) -> None:
         if not fractions or any(not 0.0 < f < 1.0 for f in fractions):
             raise ConfigError(f"fractions must lie in (0, 1), got {tuple(fractions)}")
         self.fractions = tuple(float(f) for f in fractions)
-        self.raise_by, self.lower_by, self.away_by = float(raise_by), float(lower_by), float(away_by)
+        self.raise_by, self.lower_by, self.away_by = (
+            float(raise_by),
+            float(lower_by),
+            float(away_by),
+        )
         self.time_limit = float(time_limit)
 
     def _targets(self, task: Task, pose: np.ndarray) -> list[tuple[str, np.ndarray]]:
@@ -435,7 +494,12 @@ class ZeroGEditor(ZeroGEditorLike):
 
     def propose(self, task: Task, y: Trajectory, rng: np.random.Generator) -> list[Trajectory]:
         from coactive.errors import PlanningError, UnreachablePoseError
-        from simulation.planner import default_arm, first_collision, plan_between, trajectory_from_waypoints
+        from simulation.planner import (
+            default_arm,
+            first_collision,
+            plan_between,
+            trajectory_from_waypoints,
+        )
         from simulation.robot import scene_for
 
         arm = default_arm(task)
@@ -452,22 +516,46 @@ class ZeroGEditor(ZeroGEditorLike):
             a, b = max(0, m - k), min(n - 1, m + k)
             for name, target in self._targets(task, y.item_poses[m]):
                 try:
-                    q_new = arm.ik(target, task, rng, seeds=[y.waypoints[m]], restarts=2, scene=scene)
-                    p1 = plan_between(task, y.waypoints[a], q_new, int(rng.integers(2**31)),
-                                      time_limit=self.time_limit, arm=arm, scene=scene)
-                    p2 = plan_between(task, q_new, y.waypoints[b], int(rng.integers(2**31)),
-                                      time_limit=self.time_limit, arm=arm, scene=scene)
+                    q_new = arm.ik(
+                        target, task, rng, seeds=[y.waypoints[m]], restarts=2, scene=scene
+                    )
+                    p1 = plan_between(
+                        task,
+                        y.waypoints[a],
+                        q_new,
+                        int(rng.integers(2**31)),
+                        time_limit=self.time_limit,
+                        arm=arm,
+                        scene=scene,
+                    )
+                    p2 = plan_between(
+                        task,
+                        q_new,
+                        y.waypoints[b],
+                        int(rng.integers(2**31)),
+                        time_limit=self.time_limit,
+                        arm=arm,
+                        scene=scene,
+                    )
                 except (UnreachablePoseError, PlanningError):
                     continue
                 seg = _resample_by_arc(np.concatenate([p1, p2[1:]]), b - a + 1)
                 if first_collision(scene, seg) is not None:
                     continue
                 q = np.concatenate([y.waypoints[:a], seg, y.waypoints[b + 1 :]])
-                out.append(trajectory_from_waypoints(
-                    task, q, y.times, arm=arm, trajectory_id=f"{task.task_id}/zg-{base}-{tag}-{m}-{name}",
-                    planner="zerog", seed=y.seed, family=y.family,
-                    meta={"edit": name, "waypoint": m, "base": y.trajectory_id},
-                ))
+                out.append(
+                    trajectory_from_waypoints(
+                        task,
+                        q,
+                        y.times,
+                        arm=arm,
+                        trajectory_id=f"{task.task_id}/zg-{base}-{tag}-{m}-{name}",
+                        planner="zerog",
+                        seed=y.seed,
+                        family=y.family,
+                        meta={"edit": name, "waypoint": m, "base": y.trajectory_id},
+                    )
+                )
         return out
 
 
@@ -488,7 +576,9 @@ def _check_ranking(ranking: np.ndarray, n: int) -> np.ndarray:
     if r.ndim != 1 or r.size == 0 or not np.issubdtype(r.dtype, np.integer):
         raise ConfigError(f"ranking must be a non-empty 1-D integer array, got {r.dtype} {r.shape}")
     if r.min() < 0 or r.max() >= n or len(np.unique(r)) != r.size:
-        raise ConfigError(f"ranking must hold distinct candidate indices in [0, {n}), got {r.tolist()[:10]}...")
+        raise ConfigError(
+            f"ranking must hold distinct candidate indices in [0, {n}), got {r.tolist()[:10]}..."
+        )
     return r
 
 
@@ -498,6 +588,15 @@ def user_seed(seed: int, *keys: object) -> int:
 
 
 __all__ = [
-    "KINDS", "MODES", "FeedbackEvent", "NoiseModel", "SimulatedUser", "ZeroGEditor", "ZeroGEditorLike",
-    "achieved_alpha", "default_featurizer", "slack", "user_seed",
+    "KINDS",
+    "MODES",
+    "FeedbackEvent",
+    "NoiseModel",
+    "SimulatedUser",
+    "ZeroGEditor",
+    "ZeroGEditorLike",
+    "achieved_alpha",
+    "default_featurizer",
+    "slack",
+    "user_seed",
 ]

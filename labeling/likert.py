@@ -100,9 +100,20 @@ def label_dataset(
     lab = LikertLabeller(model, bias=bias, noise=noise, seed=seed)
     need_traj = isinstance(model, ExpertUser)
     now = datetime.now(UTC)
-    rows: dict[str, list] = {k: [] for k in (
-        "label_id", "trajectory_id", "task_id", "labeller", "source", "rating", "created_at",
-        "persona", "seed")}
+    rows: dict[str, list] = {
+        k: []
+        for k in (
+            "label_id",
+            "trajectory_id",
+            "task_id",
+            "labeller",
+            "source",
+            "rating",
+            "created_at",
+            "persona",
+            "seed",
+        )
+    }
     for cs in dataset.candidate_sets(task_ids, with_trajectories=need_traj):
         ratings = lab.rate(cs)
         for tid, r in zip(cs.trajectory_ids, ratings, strict=True):

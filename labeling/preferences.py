@@ -53,29 +53,59 @@ if TYPE_CHECKING:  # pragma: no cover
     from datasets.candidates import CandidateSet
 
 TERMS: tuple[str, ...] = (
-    "person", "tilt", "height", "heavy_fragile", "liquid_electronic", "clearance", "smooth",
-    "arm", "efficiency",
+    "person",
+    "tilt",
+    "height",
+    "heavy_fragile",
+    "liquid_electronic",
+    "clearance",
+    "smooth",
+    "arm",
+    "efficiency",
 )
 """The expert's cost terms, in report order."""
 
 ACTIVITY_WEIGHTS: dict[str, dict[str, float]] = {
     "manipulation": {
-        "person": 1.0, "tilt": 1.2, "height": 0.8, "heavy_fragile": 0.8, "liquid_electronic": 0.8,
-        "clearance": 0.6, "smooth": 1.2, "arm": 0.8, "efficiency": 0.5,
+        "person": 1.0,
+        "tilt": 1.2,
+        "height": 0.8,
+        "heavy_fragile": 0.8,
+        "liquid_electronic": 0.8,
+        "clearance": 0.6,
+        "smooth": 1.2,
+        "arm": 0.8,
+        "efficiency": 0.5,
     },
     "environment": {
-        "person": 1.0, "tilt": 1.0, "height": 0.8, "heavy_fragile": 2.0, "liquid_electronic": 2.0,
-        "clearance": 1.2, "smooth": 0.6, "arm": 0.5, "efficiency": 0.3,
+        "person": 1.0,
+        "tilt": 1.0,
+        "height": 0.8,
+        "heavy_fragile": 2.0,
+        "liquid_electronic": 2.0,
+        "clearance": 1.2,
+        "smooth": 0.6,
+        "arm": 0.5,
+        "efficiency": 0.3,
     },
     "human": {
-        "person": 3.0, "tilt": 0.8, "height": 0.5, "heavy_fragile": 1.0, "liquid_electronic": 1.0,
-        "clearance": 0.8, "smooth": 0.8, "arm": 0.5, "efficiency": 0.3,
+        "person": 3.0,
+        "tilt": 0.8,
+        "height": 0.5,
+        "heavy_fragile": 1.0,
+        "liquid_electronic": 1.0,
+        "clearance": 0.8,
+        "smooth": 0.8,
+        "arm": 0.5,
+        "efficiency": 0.3,
     },
 }
 """How much each activity type cares about each term, before the persona's scaling."""
 
 # Baxter's arm joint limits (s0 s1 e0 e1 w0 w1 w2), from the URDF; the same for both arms.
-JOINT_LOWER = np.array([-1.70167993878, -2.147, -3.05417993878, -0.05, -3.059, -1.57079632679, -3.059])
+JOINT_LOWER = np.array(
+    [-1.70167993878, -2.147, -3.05417993878, -0.05, -3.059, -1.57079632679, -3.059]
+)
 JOINT_UPPER = np.array([1.70167993878, 1.047, 3.05417993878, 2.618, 3.059, 2.094, 3.059])
 
 
@@ -101,7 +131,9 @@ class Persona:
         if unknown:
             raise ConfigError(f"persona {self.name}: unknown terms {unknown}; known: {list(TERMS)}")
         if any(v < 0 for v in self.scale.values()):
-            raise ConfigError(f"persona {self.name}: term scales must be >= 0, got {dict(self.scale)}")
+            raise ConfigError(
+                f"persona {self.name}: term scales must be >= 0, got {dict(self.scale)}"
+            )
         for f in ("safe_distance", "tilt_tolerance_deg", "surface_height", "clearance"):
             if getattr(self, f) <= 0:
                 raise ConfigError(f"persona {self.name}: {f} must be > 0, got {getattr(self, f)}")
@@ -116,17 +148,35 @@ PERSONAS: dict[str, Persona] = {
         Persona("default"),
         Persona(
             "cautious",
-            {"person": 2.0, "heavy_fragile": 2.0, "liquid_electronic": 2.0, "clearance": 2.5,
-             "efficiency": 0.2},
-            safe_distance=0.7, clearance=0.10,
+            {
+                "person": 2.0,
+                "heavy_fragile": 2.0,
+                "liquid_electronic": 2.0,
+                "clearance": 2.5,
+                "efficiency": 0.2,
+            },
+            safe_distance=0.7,
+            clearance=0.10,
         ),
-        Persona("efficient", {"efficiency": 5.0, "smooth": 0.5, "height": 0.4, "clearance": 0.5},
-                safe_distance=0.45, surface_height=0.2),
+        Persona(
+            "efficient",
+            {"efficiency": 5.0, "smooth": 0.5, "height": 0.4, "clearance": 0.5},
+            safe_distance=0.45,
+            surface_height=0.2,
+        ),
         Persona("smooth", {"smooth": 4.0, "arm": 2.5, "efficiency": 1.5, "tilt": 0.7}),
-        Persona("safety-first", {"person": 4.0, "tilt": 2.0, "height": 2.0, "efficiency": 0.0},
-                safe_distance=0.8, tilt_tolerance_deg=6.0, surface_height=0.08),
-        Persona("upright", {"tilt": 4.0, "height": 2.5, "arm": 0.5, "person": 0.7},
-                tilt_tolerance_deg=4.0),
+        Persona(
+            "safety-first",
+            {"person": 4.0, "tilt": 2.0, "height": 2.0, "efficiency": 0.0},
+            safe_distance=0.8,
+            tilt_tolerance_deg=6.0,
+            surface_height=0.08,
+        ),
+        Persona(
+            "upright",
+            {"tilt": 4.0, "height": 2.5, "arm": 0.5, "person": 0.7},
+            tilt_tolerance_deg=4.0,
+        ),
     )
 }
 """The named personas; ``default`` is the paper's single expert."""
@@ -187,7 +237,11 @@ def _scene(task: Task) -> _Scene:
     electronic = np.array(["electronic" in o.attributes for o in objs], dtype=bool)
     person = task.person
     return _Scene(
-        centres=centres, tops=tops, radii=radii, fragile=fragile, electronic=electronic,
+        centres=centres,
+        tops=tops,
+        radii=radii,
+        fragile=fragile,
+        electronic=electronic,
         counter_top=float(task.counter.top_z),
         person_xy=None if person is None else np.array(person.position[:2], dtype=np.float64),
         person_radius=0.0 if person is None else float(person.radius),
@@ -247,7 +301,9 @@ class ExpertUser(PreferenceModel):
         w = np.array([self.persona.weight(task.activity, t) for t in TERMS])
         return -(costs @ w)
 
-    def costs(self, task: Task, trajectories: Sequence[Trajectory], *, gamma: float = 1.0) -> np.ndarray:
+    def costs(
+        self, task: Task, trajectories: Sequence[Trajectory], *, gamma: float = 1.0
+    ) -> np.ndarray:
         """(m, len(TERMS)) the unweighted cost terms of each trajectory."""
         if not 0.0 < gamma <= 1.0:
             raise ConfigError(f"gamma must be in (0, 1], got {gamma}")
@@ -255,7 +311,9 @@ class ExpertUser(PreferenceModel):
         out = np.empty((len(trajectories), len(TERMS)))
         for i, tr in enumerate(trajectories):
             if tr.task_id != task.task_id:
-                raise ConfigError(f"trajectory {tr.trajectory_id} is for {tr.task_id}, not {task.task_id}")
+                raise ConfigError(
+                    f"trajectory {tr.trajectory_id} is for {tr.task_id}, not {task.task_id}"
+                )
             out[i] = self._costs_one(sc, tr, gamma)
         return out
 
@@ -324,10 +382,14 @@ class ExpertUser(PreferenceModel):
             if (liquid or hot) and sc.electronic.any():
                 e = sc.electronic
                 near_e = np.maximum(coverage[:, e], _hinge(0.3 - gap3[:, e]) / 0.3).max(axis=1)
-                c["liquid_electronic"] = (1.0 if liquid else 0.5) * (2.0 * wmax(near_e) + wmean(near_e))
+                c["liquid_electronic"] = (1.0 if liquid else 0.5) * (
+                    2.0 * wmax(near_e) + wmean(near_e)
+                )
             skim = _hinge(pr.clearance - gap3) / pr.clearance  # (N, K)
             fragile_k = np.where(sc.fragile, 2.0, 1.0)[None, :]
-            c["clearance"] = wmax((skim * fragile_k).max(axis=1)) + 5.0 * wmean((gap3 < 1e-3).any(axis=1).astype(float))
+            c["clearance"] = wmax((skim * fragile_k).max(axis=1)) + 5.0 * wmean(
+                (gap3 < 1e-3).any(axis=1).astype(float)
+            )
         # smoothness: height ups and downs beyond one hump, and direction reversals
         z = p[:, 2]
         dz = np.diff(z)
@@ -345,7 +407,9 @@ class ExpertUser(PreferenceModel):
             cosang = np.sum(dirs[1:] * dirs[:-1], axis=1)
             sharp_turn = np.where(moving[1:] & moving[:-1], _hinge(0.5 - cosang), 0.0)  # > 60 deg
             turn[2:] = sharp_turn
-        c["smooth"] = 5.0 * wig + 0.3 * _hinge(reversals - 1) ** 1.5 + wmax(turn) + wmean(turn) * 3.0
+        c["smooth"] = (
+            5.0 * wig + 0.3 * _hinge(reversals - 1) ** 1.5 + wmax(turn) + wmean(turn) * 3.0
+        )
         # arm: joints near their limits, wrist spin, elbow below wrist
         q = tr.waypoints
         u = (q - JOINT_LOWER) / (JOINT_UPPER - JOINT_LOWER)
@@ -359,7 +423,10 @@ class ExpertUser(PreferenceModel):
         # efficiency: detour relative to the straight line
         length = float(np.sum(np.linalg.norm(step, axis=1)))
         straight = float(np.linalg.norm(p[-1] - p[0]))
-        c["efficiency"] = _hinge(length / max(straight, 0.05) - 1.2) * 0.5 + 0.1 * tr.duration / max(straight, 0.05) / 20.0
+        c["efficiency"] = (
+            _hinge(length / max(straight, 0.05) - 1.2) * 0.5
+            + 0.1 * tr.duration / max(straight, 0.05) / 20.0
+        )
         return np.array([c[t] for t in TERMS])
 
 
@@ -428,7 +495,9 @@ class LinearUser(PreferenceModel):
         return phi @ self.w_
 
 
-def make_user(kind: str, *, persona: str = "default", seed: int | None = 0, use_fk: bool = True) -> PreferenceModel:
+def make_user(
+    kind: str, *, persona: str = "default", seed: int | None = 0, use_fk: bool = True
+) -> PreferenceModel:
     """``expert`` (with ``persona``) or ``linear`` (w* from ``seed``)."""
     if kind == "expert":
         return ExpertUser(persona, use_fk=use_fk)
@@ -438,6 +507,12 @@ def make_user(kind: str, *, persona: str = "default", seed: int | None = 0, use_
 
 
 __all__ = [
-    "ACTIVITY_WEIGHTS", "PERSONAS", "TERMS", "ExpertUser", "LinearUser", "Persona", "get_persona",
+    "ACTIVITY_WEIGHTS",
+    "PERSONAS",
+    "TERMS",
+    "ExpertUser",
+    "LinearUser",
+    "Persona",
+    "get_persona",
     "make_user",
 ]

@@ -25,7 +25,9 @@ def test_bound_hand_computed():
     slope = np.polyfit(np.log(np.arange(1, 101)), np.log(b0), 1)[0]
     assert slope == pytest.approx(-0.5)
     # halving alpha doubles it
-    assert np.allclose(regret_bound(None, 1.0, 1.0, 0.5, xi), 2 * regret_bound(None, 1.0, 1.0, 1.0, xi))
+    assert np.allclose(
+        regret_bound(None, 1.0, 1.0, 0.5, xi), 2 * regret_bound(None, 1.0, 1.0, 1.0, xi)
+    )
 
 
 def test_measured_R_and_average_regret():

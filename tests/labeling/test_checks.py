@@ -6,7 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labeling.checks import ContractError, check_determinism, check_event, check_user, synthetic_candidate_set
+from labeling.checks import (
+    ContractError,
+    check_determinism,
+    check_event,
+    check_user,
+    synthetic_candidate_set,
+)
 from labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser
 from labeling.preferences import PERSONAS, ExpertUser, LinearUser
 from simulation.catalogue import BASE_TASKS
@@ -30,14 +36,24 @@ USERS = ["linear"] + [f"expert:{p}" for p in PERSONAS]
 @pytest.fixture(scope="module")
 def sets():
     rng = np.random.default_rng(11)
-    return [synthetic_candidate_set(TASKS[t], 10, rng) for t in ("m05-pot", "e04-vase", "h02-scissors")]
+    return [
+        synthetic_candidate_set(TASKS[t], 10, rng) for t in ("m05-pot", "e04-vase", "h02-scissors")
+    ]
 
 
 def _factory(user: str, mode: str, noise: str):
     def make(seed: int) -> SimulatedUser:
-        return SimulatedUser(_pref(user), mode, alpha=0.5 if mode == "alpha" else 1.0,
-                             noise=NOISES[noise], slack=0.1 if noise == "noisy" else 0.0, seed=seed,
-                             editor=ItemSpaceEditor() if mode == "zerog" else None, featurizer=_phi_of)
+        return SimulatedUser(
+            _pref(user),
+            mode,
+            alpha=0.5 if mode == "alpha" else 1.0,
+            noise=NOISES[noise],
+            slack=0.1 if noise == "noisy" else 0.0,
+            seed=seed,
+            editor=ItemSpaceEditor() if mode == "zerog" else None,
+            featurizer=_phi_of,
+        )
+
     return make
 
 
@@ -78,4 +94,6 @@ def test_checker_catches_broken_events(sets):
             return super().feedback(cs, ranking, np.random.default_rng())  # ignores the seed
 
     with pytest.raises(ContractError):
-        check_determinism(lambda seed: Flaky(pref, "rerank", noise=NoiseModel(sigma=0.5)), 0, cs, rounds=20)
+        check_determinism(
+            lambda seed: Flaky(pref, "rerank", noise=NoiseModel(sigma=0.5)), 0, cs, rounds=20
+        )

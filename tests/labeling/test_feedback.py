@@ -66,7 +66,9 @@ def test_alpha_informative_noiseless_never_below_requested(cs, alpha):
         assert n_fb > 0
     # alpha = 1: the feedback is the best candidate
     pref = LinearUser(seed=5)
-    ev = SimulatedUser(pref, "alpha", alpha=1.0).feedback(cs, np.arange(cs.n), np.random.default_rng(0))
+    ev = SimulatedUser(pref, "alpha", alpha=1.0).feedback(
+        cs, np.arange(cs.n), np.random.default_rng(0)
+    )
     assert ev.kind == "none" or ev.s_feedback == pytest.approx(pref.score(cs).max())
 
 
@@ -78,7 +80,9 @@ def test_alpha_with_slack_records_violations(cs):
     xis = np.array([e.xi for e in evs])
     assert np.any(xis > 0), "a slack of 0.3 spreads should sometimes violate alpha"
     for e in evs:
-        assert e.xi == pytest.approx(max(0.0, e.s_shown + 0.8 * (e.s_best - e.s_shown) - e.s_feedback))
+        assert e.xi == pytest.approx(
+            max(0.0, e.s_shown + 0.8 * (e.s_best - e.s_shown) - e.s_feedback)
+        )
         # achieved + slack reaches the target (within the drawn slack)
         if e.kind == "alpha":
             assert e.meta["slack_drawn"] >= 0
@@ -98,7 +102,9 @@ def test_satisfied_and_skip(cs):
     # a tolerance of half the spread: satisfied with a middling top
     mid = np.argsort(s)[cs.n // 2 + 3 :][::-1]
     ranking = np.concatenate([mid[-1:], np.setdiff1d(np.arange(cs.n), mid[-1:])])
-    ev = SimulatedUser(pref, "rerank", satisfied_tol=0.5).feedback(cs, ranking, np.random.default_rng(0))
+    ev = SimulatedUser(pref, "rerank", satisfied_tol=0.5).feedback(
+        cs, ranking, np.random.default_rng(0)
+    )
     assert ev.satisfied == bool(s.max() - s[ranking[0]] <= 0.5 * (s.max() - s.min()))
 
 
@@ -109,7 +115,11 @@ def _choice_stats(cs, pref, noise, seed, rounds=300):
     pos = []
     for _ in range(rounds):
         ev = sim.feedback(cs, worst_first, rng)
-        pos.append(-1 if ev.feedback_index is None else int(np.where(worst_first == ev.feedback_index)[0][0]))
+        pos.append(
+            -1
+            if ev.feedback_index is None
+            else int(np.where(worst_first == ev.feedback_index)[0][0])
+        )
     return np.array(pos)
 
 
@@ -123,7 +133,9 @@ def test_noise_is_relative_to_spread(cs):
     assert np.array_equal(a, b)
     # another task, phi rescaled by 50: scores 50x larger, same normalised scores up to an
     # affine map, so the same choices
-    cs2 = CandidateSet(task=get_task("h01-knife"), trajectory_ids=cs.trajectory_ids, phi=50.0 * cs.phi + 3.0)
+    cs2 = CandidateSet(
+        task=get_task("h01-knife"), trajectory_ids=cs.trajectory_ids, phi=50.0 * cs.phi + 3.0
+    )
     c = _choice_stats(cs2, LinearUser(w=w), noise, seed=3)
     agree = np.mean(a == c)
     assert agree > 0.95, agree
@@ -169,7 +181,16 @@ def test_myopia_weighs_later_waypoints():
         p = poses.copy()
         p[:, 3] = np.cos(a / 2)
         p[:, 4] = np.sin(a / 2)
-        return Trajectory(f"{task.task_id}/{i}", task.task_id, task.arm, base.waypoints, base.times, p, "synthetic", i)
+        return Trajectory(
+            f"{task.task_id}/{i}",
+            task.task_id,
+            task.arm,
+            base.waypoints,
+            base.times,
+            p,
+            "synthetic",
+            i,
+        )
 
     trajs = [tilted(early, 0), tilted(late, 1)]
     e = ExpertUser(use_fk=False)
@@ -179,10 +200,15 @@ def test_myopia_weighs_later_waypoints():
     assert myo[0] > myo[1] + 0.1
     with pytest.raises(ConfigError):
         SimulatedUser(LinearUser(seed=0), "rerank", noise=NoiseModel(gamma=0.9))
-    cs = CandidateSet(task=task, trajectory_ids=("e02-wine/0", "e02-wine/1"), phi=np.zeros((2, 219)),
-                      trajectories=tuple(trajs))
+    cs = CandidateSet(
+        task=task,
+        trajectory_ids=("e02-wine/0", "e02-wine/1"),
+        phi=np.zeros((2, 219)),
+        trajectories=tuple(trajs),
+    )
     ev = SimulatedUser(e, "rerank", noise=NoiseModel(gamma=0.8), satisfied_tol=None).feedback(
-        cs, np.array([1, 0]), np.random.default_rng(0))
+        cs, np.array([1, 0]), np.random.default_rng(0)
+    )
     assert ev.kind == "rerank" and ev.feedback_index == 0  # perceived better, truly equal
     assert ev.alpha_achieved == 1.0  # y was already optimal (a tie)
 
@@ -203,8 +229,19 @@ class ItemSpaceEditor:
             p[sl, 3:] = [1.0, 0.0, 0.0, 0.0]
             floor = task.counter.top_z + task.item.shape.half_height + h
             p[sl, 2] = np.minimum(p[sl, 2], floor + 0.02 * rng.random())
-            out.append(Trajectory(f"{y.trajectory_id}/zg-{k}", task.task_id, task.arm, y.waypoints,
-                                  y.times, p, "zerog", y.seed, meta={"edit": f"lower-{h}"}))
+            out.append(
+                Trajectory(
+                    f"{y.trajectory_id}/zg-{k}",
+                    task.task_id,
+                    task.arm,
+                    y.waypoints,
+                    y.times,
+                    p,
+                    "zerog",
+                    y.seed,
+                    meta={"edit": f"lower-{h}"},
+                )
+            )
         return out
 
 
@@ -220,7 +257,9 @@ def _phi_of(task, trajs):
 def test_zerog_improves_top_and_falls_back(cs):
     e = ExpertUser(use_fk=False)
     s = e.score(cs)
-    sim = SimulatedUser(e, "zerog", editor=ItemSpaceEditor(), featurizer=_phi_of, satisfied_tol=None)
+    sim = SimulatedUser(
+        e, "zerog", editor=ItemSpaceEditor(), featurizer=_phi_of, satisfied_tol=None
+    )
     rng = np.random.default_rng(0)
     worst_first = np.argsort(s)
     ev = sim.feedback(cs, worst_first, rng)
@@ -228,13 +267,17 @@ def test_zerog_improves_top_and_falls_back(cs):
     assert ev.s_feedback > ev.s_shown
     assert ev.feedback_id.startswith(cs.trajectory_ids[worst_first[0]] + "/zg-")
     assert np.array_equal(ev.feedback_phi, _phi_of(cs.task, [ev.feedback_trajectory])[0])
-    assert ev.s_feedback == pytest.approx(e.score_trajectories(cs.task, [ev.feedback_trajectory])[0])
+    assert ev.s_feedback == pytest.approx(
+        e.score_trajectories(cs.task, [ev.feedback_trajectory])[0]
+    )
 
     class Nothing:
         def propose(self, task, y, rng):
             return []
 
-    ev2 = SimulatedUser(e, "zerog", editor=Nothing(), satisfied_tol=None).feedback(cs, worst_first, rng)
+    ev2 = SimulatedUser(e, "zerog", editor=Nothing(), satisfied_tol=None).feedback(
+        cs, worst_first, rng
+    )
     assert ev2.kind == "rerank" and ev2.requested == "zerog" and "re-ranked" in ev2.note
 
 
@@ -244,7 +287,21 @@ def test_event_validation():
     with pytest.raises(ConfigError):
         FeedbackEvent("t", "sideways", 0, "t/0", None, None, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0)
     with pytest.raises(ConfigError):
-        FeedbackEvent("t", "rerank", 0, "t/0", "t/1", np.zeros(5), 0.0, 1.0, 1.0, 1.0, 1.0, 0.0, feedback_index=1)
+        FeedbackEvent(
+            "t",
+            "rerank",
+            0,
+            "t/0",
+            "t/1",
+            np.zeros(5),
+            0.0,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            0.0,
+            feedback_index=1,
+        )
     with pytest.raises(ConfigError):
         FeedbackEvent("t", "none", 0, "t/0", None, None, 0.0, 0.0, 1.0, 0.0, 0.0, math.nan)
     with pytest.raises(ConfigError):
@@ -252,4 +309,47 @@ def test_event_validation():
     with pytest.raises(ConfigError):
         SimulatedUser(LinearUser(seed=0), "rerank").feedback(
             synthetic_candidate_set(get_task("m01-cereal"), 3, np.random.default_rng(0)),
-            np.array([0, 0, 1]))
+            np.array([0, 0, 1]),
+        )
+
+
+@pytest.fixture(scope="module")
+def sim_set():
+    from simulation.features import featurize
+    from simulation.planner import sample_candidates
+
+    task = get_task("e01-eggs")
+    trajs = sample_candidates(task, 8, seed=1)
+    fs = featurize(task, trajs)
+    return CandidateSet(
+        task=task, trajectory_ids=tuple(fs.trajectory_ids), phi=fs.phi, trajectories=tuple(trajs)
+    )
+
+
+@pytest.mark.sim
+@pytest.mark.parametrize("kind", ["expert", "linear"])
+def test_zerog_on_the_planner_gives_new_collision_free_featurised_trajectory(sim_set, kind):
+    from labeling.checks import check_determinism, check_event
+    from simulation.features import featurize
+    from simulation.planner import default_arm, first_collision
+    from simulation.robot import scene_for
+
+    cs = sim_set
+    pref = ExpertUser() if kind == "expert" else LinearUser(seed=2)
+    s = pref.score(cs)
+    ranking = np.argsort(s)  # the worst on top: room to improve
+    sim = SimulatedUser(pref, "zerog", satisfied_tol=None, seed=0)
+    ev = sim.feedback(cs, ranking, np.random.default_rng(0))
+    check_event(ev, cs, ranking, s)
+    assert ev.kind == "zerog", ev.note
+    y, ybar = cs.trajectories[ranking[0]], ev.feedback_trajectory
+    assert ybar.planner == "zerog" and ybar.trajectory_id not in cs.trajectory_ids
+    assert ev.s_feedback > ev.s_shown
+    assert np.allclose(ev.feedback_phi, featurize(cs.task, [ybar]).phi[0])
+    arm = default_arm(cs.task)
+    assert first_collision(scene_for(cs.task, arm), ybar.waypoints) is None
+    changed = np.any(np.abs(ybar.waypoints - y.waypoints) > 1e-9, axis=1)
+    assert changed.any() and not changed[0] and not changed[-1]  # same start and goal
+    check_determinism(
+        lambda seed: SimulatedUser(pref, "zerog", satisfied_tol=None, seed=seed), 5, cs, rounds=2
+    )

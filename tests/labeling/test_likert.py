@@ -17,7 +17,9 @@ TASKS = {t.task_id: t for t in BASE_TASKS}
 @pytest.fixture(scope="module")
 def sets():
     rng = np.random.default_rng(3)
-    return [synthetic_candidate_set(TASKS[t], 30, rng) for t in ("m01-cereal", "e01-eggs", "h01-knife")]
+    return [
+        synthetic_candidate_set(TASKS[t], 30, rng) for t in ("m01-cereal", "e01-eggs", "h01-knife")
+    ]
 
 
 def test_noiseless_affine_ratings_follow_scores(sets):
@@ -44,7 +46,9 @@ def test_scale_invariance_bias_and_noise(sets):
     clean = LikertLabeller(LinearUser(w=w), noise=0.0).rate(cs)
     up = LikertLabeller(LinearUser(w=w), noise=0.0, bias=1.0).rate(cs)
     assert np.all(up >= clean) and up.mean() > clean.mean()
-    noisy = np.concatenate([LikertLabeller(LinearUser(w=w), noise=0.3, seed=k).rate(cs) for k in range(20)])
+    noisy = np.concatenate(
+        [LikertLabeller(LinearUser(w=w), noise=0.3, seed=k).rate(cs) for k in range(20)]
+    )
     assert 0.3 < np.mean(noisy != np.tile(clean, 20)) < 0.95
     q = LikertLabeller(LinearUser(w=w), noise=0.0, method="quantile").rate(cs)
     hist = rating_histogram(q)
@@ -55,7 +59,10 @@ def test_scale_invariance_bias_and_noise(sets):
 
 def test_expert_ratings_differ_by_persona(sets):
     cs = sets[2]
-    r = {p: LikertLabeller(ExpertUser(p, use_fk=False), noise=0.0).rate(cs) for p in ("default", "efficient", "safety-first")}
+    r = {
+        p: LikertLabeller(ExpertUser(p, use_fk=False), noise=0.0).rate(cs)
+        for p in ("default", "efficient", "safety-first")
+    }
     assert not np.array_equal(r["default"], r["efficient"])
     assert not np.array_equal(r["efficient"], r["safety-first"])
 
@@ -78,8 +85,14 @@ def test_label_dataset_writes_labels(tmp_path, sets, capsys):
     ratings = np.array(back.column("rating").to_pylist())
     assert ratings.min() >= 1 and ratings.max() <= 5 and len(set(ratings)) >= 4
     # the same labeller and seed rate a task the same, whatever else is labelled
-    again = label_dataset(ds, ExpertUser("cautious", use_fk=False), seed=3, noise=0.1,
-                          task_ids=[sets[1].task_id], write=False)
+    again = label_dataset(
+        ds,
+        ExpertUser("cautious", use_fk=False),
+        seed=3,
+        noise=0.1,
+        task_ids=[sets[1].task_id],
+        write=False,
+    )
     first = table.filter(np.array(table.column("task_id").to_pylist()) == sets[1].task_id)
     assert again.column("rating").to_pylist() == first.column("rating").to_pylist()
     # the command line, with the linear user (no trajectories needed)

@@ -8,7 +8,15 @@ import pytest
 from coactive.errors import ConfigError
 from datasets.candidates import CandidateSet
 from labeling.checks import synthetic_candidate_set
-from labeling.preferences import PERSONAS, TERMS, ExpertUser, LinearUser, Persona, get_persona, make_user
+from labeling.preferences import (
+    PERSONAS,
+    TERMS,
+    ExpertUser,
+    LinearUser,
+    Persona,
+    get_persona,
+    make_user,
+)
 from simulation.catalogue import BASE_TASKS
 from simulation.trajectory import Trajectory
 
@@ -25,8 +33,16 @@ def path_traj(task, waypoints_xyz, tilt=None, i=0, joints=None):
     ang = np.zeros(N) if tilt is None else np.asarray(tilt) * np.sin(np.pi * t)
     quat = np.stack([np.cos(ang / 2), np.sin(ang / 2), np.zeros(N), np.zeros(N)], axis=1)
     q = np.tile([0.0, -0.5, 0.0, 1.2, 0.0, 0.6, 0.0], (N, 1)) if joints is None else joints
-    return Trajectory(f"{task.task_id}/{i}", task.task_id, task.arm, q, t * 4.0,
-                      np.concatenate([pos, quat], axis=1), "synthetic", i)
+    return Trajectory(
+        f"{task.task_id}/{i}",
+        task.task_id,
+        task.arm,
+        q,
+        t * 4.0,
+        np.concatenate([pos, quat], axis=1),
+        "synthetic",
+        i,
+    )
 
 
 def endpoints(task, lift=0.1):
@@ -47,7 +63,9 @@ def test_sharp_item_far_from_person_is_better(expert):
     toward[:2] += 0.45 * (person - mid[:2]) / np.linalg.norm(person - mid[:2])
     away = mid.copy()
     away[0] -= 0.15
-    s = expert.score_trajectories(task, [path_traj(task, [a, toward, b]), path_traj(task, [a, away, b], i=1)])
+    s = expert.score_trajectories(
+        task, [path_traj(task, [a, toward, b]), path_traj(task, [a, away, b], i=1)]
+    )
     assert s[1] > s[0]
     c = expert.costs(task, [path_traj(task, [a, toward, b])])[0]
     assert c[TERMS.index("person")] > 0
@@ -67,7 +85,9 @@ def test_fragile_item_upright_and_low(expert):
     # the cereal box (manipulation, no attributes) hardly minds the same tilt
     cereal = TASKS["m01-cereal"]
     ca, cb, cm = endpoints(cereal, lift=0.3)
-    sc = expert.score_trajectories(cereal, [path_traj(cereal, [ca, cm, cb]), path_traj(cereal, [ca, cm, cb], tilt=0.8, i=1)])
+    sc = expert.score_trajectories(
+        cereal, [path_traj(cereal, [ca, cm, cb]), path_traj(cereal, [ca, cm, cb], tilt=0.8, i=1)]
+    )
     assert (s[0] - s[1]) > 5 * abs(sc[0] - sc[1])
 
 
@@ -87,7 +107,12 @@ def test_heavy_over_fragile_and_liquid_near_electronics(expert):
     assert c_lap[TERMS.index("liquid_electronic")] > 1.0
     # a dry item is not judged on electronics at all
     dry = TASKS["m01-cereal"]
-    assert expert.costs(dry, [path_traj(dry, [np.array(dry.start.position), np.array(dry.goal.position)])])[0][TERMS.index("liquid_electronic")] == 0
+    assert (
+        expert.costs(
+            dry, [path_traj(dry, [np.array(dry.start.position), np.array(dry.goal.position)])]
+        )[0][TERMS.index("liquid_electronic")]
+        == 0
+    )
 
 
 def test_ups_and_downs_are_penalised(expert):
@@ -108,7 +133,9 @@ def test_contorted_arm_near_joint_limits(expert):
     q = np.tile([0.0, -0.5, 0.0, 1.2, 0.0, 0.6, 0.0], (N, 1))
     q_bad = q.copy()
     q_bad[N // 2 - 3 : N // 2 + 3, 3] = 2.6  # elbow at its limit
-    c = expert.costs(task, [path_traj(task, [a, mid, b]), path_traj(task, [a, mid, b], i=1, joints=q_bad)])
+    c = expert.costs(
+        task, [path_traj(task, [a, mid, b]), path_traj(task, [a, mid, b], i=1, joints=q_bad)]
+    )
     assert c[1, TERMS.index("arm")] > c[0, TERMS.index("arm")] + 0.5
 
 
@@ -121,20 +148,31 @@ def test_personas_disagree_and_expert_ignores_phi():
         for name in PERSONAS:
             s = ExpertUser(name, use_fk=False).score(cs)
             rankings.setdefault(name, []).append(np.argsort(-s))
-        cs2 = CandidateSet(task=cs.task, trajectory_ids=cs.trajectory_ids, phi=rng.standard_normal(cs.phi.shape),
-                           trajectories=cs.trajectories)
-        assert np.array_equal(ExpertUser(use_fk=False).score(cs), ExpertUser(use_fk=False).score(cs2))
+        cs2 = CandidateSet(
+            task=cs.task,
+            trajectory_ids=cs.trajectory_ids,
+            phi=rng.standard_normal(cs.phi.shape),
+            trajectories=cs.trajectories,
+        )
+        assert np.array_equal(
+            ExpertUser(use_fk=False).score(cs), ExpertUser(use_fk=False).score(cs2)
+        )
     names = list(PERSONAS)
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
-            same = all(np.array_equal(x[:5], y[:5]) for x, y in zip(rankings[names[i]], rankings[names[j]], strict=True))
+            same = all(
+                np.array_equal(x[:5], y[:5])
+                for x, y in zip(rankings[names[i]], rankings[names[j]], strict=True)
+            )
             assert not same, (names[i], names[j])
     with pytest.raises(ConfigError):
         get_persona("reckless")
     with pytest.raises(ConfigError):
         Persona("bad", {"nonsense": 1.0})
     with pytest.raises(ConfigError):
-        ExpertUser(use_fk=False).score(CandidateSet(task=cs.task, trajectory_ids=cs.trajectory_ids, phi=cs.phi))
+        ExpertUser(use_fk=False).score(
+            CandidateSet(task=cs.task, trajectory_ids=cs.trajectory_ids, phi=cs.phi)
+        )
 
 
 def test_linear_user_is_seeded_and_linear():
@@ -164,8 +202,14 @@ def _sim_sets():
         task = TASKS[tid]
         trajs = sample_candidates(task, 20, seed=0)
         fs = featurize(task, trajs)
-        out.append(CandidateSet(task=task, trajectory_ids=tuple(fs.trajectory_ids), phi=fs.phi,
-                                trajectories=tuple(trajs)))
+        out.append(
+            CandidateSet(
+                task=task,
+                trajectory_ids=tuple(fs.trajectory_ids),
+                phi=fs.phi,
+                trajectories=tuple(trajs),
+            )
+        )
     return out
 
 
@@ -190,8 +234,9 @@ def test_expert_is_not_linear_in_phi(sim_sets):
             x.append(cs.phi)
             y.append((s - s.mean()) / (s.std() + 1e-12))
         x, y = np.concatenate(x), np.concatenate(y)
-        pred = cross_val_predict(RidgeCV(alphas=np.logspace(-4, 3, 15)), x, y,
-                                 cv=KFold(5, shuffle=True, random_state=0))
+        pred = cross_val_predict(
+            RidgeCV(alphas=np.logspace(-4, 3, 15)), x, y, cv=KFold(5, shuffle=True, random_state=0)
+        )
         r2 = 1 - np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2)
         assert r2 < 0.9, (persona, r2)
 
