@@ -50,7 +50,9 @@ def is_fitted(obj: object) -> bool:
     return bool(learned_attributes(obj))
 
 
-def check_feedback(cs: CandidateSet, shown: int, feedback_phi: np.ndarray) -> tuple[int, np.ndarray]:
+def check_feedback(
+    cs: CandidateSet, shown: int, feedback_phi: np.ndarray
+) -> tuple[int, np.ndarray]:
     """Validate one update's inputs; returns ``(shown, feedback_phi as float64 (219,))``."""
     if not isinstance(shown, (int, np.integer)) or isinstance(shown, bool):
         raise ConfigError(f"shown must be an integer candidate index, got {shown!r}")
@@ -146,7 +148,9 @@ def resolve_initial_weights(initial_weights, sl: slice, name: str) -> np.ndarray
     if w.shape == (PHI_DIM,) and dim != PHI_DIM:
         w = w[sl].copy()
     if w.shape != (dim,):
-        raise ConfigError(f"{name}: initial_weights must be ({dim},) or ({PHI_DIM},), got {w.shape}")
+        raise ConfigError(
+            f"{name}: initial_weights must be ({dim},) or ({PHI_DIM},), got {w.shape}"
+        )
     if not np.all(np.isfinite(w)):
         raise ConfigError(f"{name}: initial_weights hold NaN or inf")
     return w

@@ -81,8 +81,14 @@ class ManualPlanner(Learner):
 
     _base_name = "manual"
 
-    def __init__(self, height_band: tuple[float, float] = (0.05, 0.40), safe_distance: float = 0.50,
-                 tilt_weight: float = 1.0, height_weight: float = 1.0, person_weight: float = 1.0):
+    def __init__(
+        self,
+        height_band: tuple[float, float] = (0.05, 0.40),
+        safe_distance: float = 0.50,
+        tilt_weight: float = 1.0,
+        height_weight: float = 1.0,
+        person_weight: float = 1.0,
+    ):
         self.height_band = height_band
         self.safe_distance = safe_distance
         self.tilt_weight = tilt_weight
@@ -93,7 +99,9 @@ class ManualPlanner(Learner):
         """The three costs of one trajectory (before weighting), for inspection and reports."""
         lo, hi = self.height_band
         if not lo < hi:
-            raise ConfigError(f"ManualPlanner: height_band must be (low, high), got {self.height_band}")
+            raise ConfigError(
+                f"ManualPlanner: height_band must be (low, high), got {self.height_band}"
+            )
         tw = _time_weights(traj.times)
         pos = traj.item_poses[:, :3]
         tilt = tilt_angles(traj.item_poses)
@@ -114,8 +122,11 @@ class ManualPlanner(Learner):
         out = np.empty(cs.n)
         for k, tr in enumerate(trajs):
             c = self.costs(cs.task, tr)
-            out[k] = -(self.tilt_weight * c["tilt"] + self.height_weight * c["height"]
-                       + self.person_weight * c["person"])
+            out[k] = -(
+                self.tilt_weight * c["tilt"]
+                + self.height_weight * c["height"]
+                + self.person_weight * c["person"]
+            )
         return out
 
     # update: the base class's validate-and-ignore (fixed preferences never learn).

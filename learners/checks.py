@@ -127,7 +127,9 @@ def check_learner(
 
     first = run(learner)
     if not _params_equal(learner.get_params(), params0):
-        _fail("fit/update changed hyper-parameters (or mutated an array passed to __init__)", learner)
+        _fail(
+            "fit/update changed hyper-parameters (or mutated an array passed to __init__)", learner
+        )
 
     twin = make()
     second = run(twin)
@@ -175,13 +177,26 @@ def synthetic_candidate_sets(
             pos = start[None] + u[:, None] * (goal - start)[None]
             pos[:, 2] += lift * np.sin(np.pi * u)
             quats = np.array([_quat_about_x(tilt * np.sin(np.pi * x)) for x in u])
-            trajs.append(Trajectory(
-                trajectory_id=f"{task.task_id}/{k}", task_id=task.task_id, arm=task.arm,
-                waypoints=wp, times=np.linspace(0.0, 4.0, n_waypoints),
-                item_poses=np.hstack([pos, quats]), planner="RRTConnect", seed=k,
-            ))
-        out.append(CandidateSet(task=task, trajectory_ids=tuple(t.trajectory_id for t in trajs),
-                                phi=phi, trajectories=tuple(trajs)))
+            trajs.append(
+                Trajectory(
+                    trajectory_id=f"{task.task_id}/{k}",
+                    task_id=task.task_id,
+                    arm=task.arm,
+                    waypoints=wp,
+                    times=np.linspace(0.0, 4.0, n_waypoints),
+                    item_poses=np.hstack([pos, quats]),
+                    planner="RRTConnect",
+                    seed=k,
+                )
+            )
+        out.append(
+            CandidateSet(
+                task=task,
+                trajectory_ids=tuple(t.trajectory_id for t in trajs),
+                phi=phi,
+                trajectories=tuple(trajs),
+            )
+        )
     return out
 
 

@@ -31,7 +31,9 @@ def _check_k(k: int, n: int) -> int:
 def _gains(gains, n: int | None = None) -> np.ndarray:
     g = np.asarray(gains, dtype=np.float64)
     if g.ndim != 1 or g.size == 0 or (n is not None and g.size != n):
-        raise ConfigError(f"gains must be a non-empty 1-d array of length {n or 'n'}, got {g.shape}")
+        raise ConfigError(
+            f"gains must be a non-empty 1-d array of length {n or 'n'}, got {g.shape}"
+        )
     if not np.all(np.isfinite(g)) or np.any(g < 0):
         raise ConfigError("gains must be finite and non-negative (Likert ratings 1-5)")
     return g
@@ -52,8 +54,10 @@ def ndcg_at_k(ranking, gains, k: int) -> float:
     """
     g = _gains(gains)
     r = np.asarray(ranking)
-    if r.shape != g.shape or not np.issubdtype(r.dtype, np.integer) or not np.array_equal(
-        np.sort(r), np.arange(g.size)
+    if (
+        r.shape != g.shape
+        or not np.issubdtype(r.dtype, np.integer)
+        or not np.array_equal(np.sort(r), np.arange(g.size))
     ):
         raise ConfigError(f"ranking must be a permutation of range({g.size}), got {r!r}")
     k = _check_k(k, g.size)

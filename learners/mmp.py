@@ -86,8 +86,14 @@ class MMPOnline(Learner):
 
     _base_name = "mmp-online"
 
-    def __init__(self, C: float = 1.0, features: str = "all", initial_weights=None,
-                 max_passes: int = 10, tol: float = 1e-3):
+    def __init__(
+        self,
+        C: float = 1.0,
+        features: str = "all",
+        initial_weights=None,
+        max_passes: int = 10,
+        tol: float = 1e-3,
+    ):
         self.C = C
         self.features = features
         self.initial_weights = initial_weights
@@ -109,7 +115,9 @@ class MMPOnline(Learner):
         if not (isinstance(self.C, (int, float)) and np.isfinite(self.C) and self.C > 0):
             raise ConfigError(f"MMPOnline: C must be a positive number, got {self.C!r}")
         if not (isinstance(self.max_passes, (int, np.integer)) and self.max_passes >= 1):
-            raise ConfigError(f"MMPOnline: max_passes must be an integer >= 1, got {self.max_passes!r}")
+            raise ConfigError(
+                f"MMPOnline: max_passes must be an integer >= 1, got {self.max_passes!r}"
+            )
         if not (self.tol >= 0):
             raise ConfigError(f"MMPOnline: tol must be >= 0, got {self.tol!r}")
 
@@ -138,8 +146,15 @@ class MMPOnline(Learner):
         delta = np.linalg.norm(psi, axis=1)
         alpha = np.zeros(len(psi))
         alpha[-1] = 1.0  # "ybar is right": the block starts contributing nothing
-        self.blocks_.append(_Block(psi=psi, loss=delta - psi @ self.w0_, alpha=alpha,
-                                   v=np.zeros_like(self.w0_), ell=0.0))
+        self.blocks_.append(
+            _Block(
+                psi=psi,
+                loss=delta - psi @ self.w0_,
+                alpha=alpha,
+                v=np.zeros_like(self.w0_),
+                ell=0.0,
+            )
+        )
         self.n_updates_ += 1
         self._solve()
         return self

@@ -59,9 +59,15 @@ class _PairwiseSquaredHinge:
         for idx in self.by_level:
             o = idx[np.argsort(key[idx], kind="stable")]
             so = s[o]
-            lv.append((idx, key[o], np.concatenate([[0.0], np.cumsum(so)]),
-                       np.concatenate([[0.0], np.cumsum(so * so)]),
-                       self.groups[idx] * span))
+            lv.append(
+                (
+                    idx,
+                    key[o],
+                    np.concatenate([[0.0], np.cumsum(so)]),
+                    np.concatenate([[0.0], np.cumsum(so * so)]),
+                    self.groups[idx] * span,
+                )
+            )
         loss = 0.0
         grad = np.zeros_like(s)
         for a, b in self.pairs:
@@ -108,7 +114,9 @@ class OracleSVM(Learner):
 
     _base_name = "oracle-svm"
 
-    def __init__(self, C: float = 1.0, features: str = "all", tol: float = 1e-6, max_iter: int = 500):
+    def __init__(
+        self, C: float = 1.0, features: str = "all", tol: float = 1e-6, max_iter: int = 500
+    ):
         self.C = C
         self.features = features
         self.tol = tol
@@ -132,7 +140,9 @@ class OracleSVM(Learner):
         groups = np.concatenate([np.full(cs.n, i) for i, cs in enumerate(candidate_sets)])
         loss_fn = _PairwiseSquaredHinge(groups, y)
         if loss_fn.n_pairs == 0:
-            raise ConfigError("OracleSVM.fit: no pair of candidates within a task has different ratings")
+            raise ConfigError(
+                "OracleSVM.fit: no pair of candidates within a task has different ratings"
+            )
         C = float(self.C)
 
         def fun(w: np.ndarray) -> tuple[float, np.ndarray]:
@@ -143,9 +153,18 @@ class OracleSVM(Learner):
         # One BLAS thread: the vectors are small, and on a loaded machine a threaded BLAS inside
         # L-BFGS-B was seen to run 5-10x slower than one thread.
         with threadpool_limits(limits=1, user_api="blas"):
-            res = minimize(fun, np.zeros(X.shape[1]), jac=True, method="L-BFGS-B",
-                           options={"maxiter": int(self.max_iter), "gtol": float(self.tol),
-                                    "ftol": 1e-12, "maxcor": 20})
+            res = minimize(
+                fun,
+                np.zeros(X.shape[1]),
+                jac=True,
+                method="L-BFGS-B",
+                options={
+                    "maxiter": int(self.max_iter),
+                    "gtol": float(self.tol),
+                    "ftol": 1e-12,
+                    "maxcor": 20,
+                },
+            )
         self.w_ = np.asarray(res.x, dtype=np.float64)
         self.n_pairs_ = loss_fn.n_pairs
         self.objective_ = float(res.fun)
@@ -155,7 +174,9 @@ class OracleSVM(Learner):
     @property
     def weights(self) -> np.ndarray:
         if not hasattr(self, "w_"):
-            raise NotFittedError("OracleSVM has no weights: call fit(candidate_sets, ratings) first")
+            raise NotFittedError(
+                "OracleSVM has no weights: call fit(candidate_sets, ratings) first"
+            )
         return self.w_.copy()
 
     def score(self, cs: CandidateSet) -> np.ndarray:

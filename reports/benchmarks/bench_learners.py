@@ -41,8 +41,11 @@ def _sets(rng: np.random.Generator, n_sets: int, n: int):
 
     tasks = catalogue()
     return [
-        CandidateSet(tasks[i % len(tasks)], tuple(f"s{i}/{k}" for k in range(n)),
-                     rng.normal(size=(n, PHI_DIM)))
+        CandidateSet(
+            tasks[i % len(tasks)],
+            tuple(f"s{i}/{k}" for k in range(n)),
+            rng.normal(size=(n, PHI_DIM)),
+        )
         for i in range(n_sets)
     ]
 
@@ -77,11 +80,25 @@ def _bench_tpp(rng: np.random.Generator) -> list[BenchResult]:
     r1 = t_ours / t_sort
     r2 = t_ours / t_pipe
     return [
-        BenchResult("TPP update + re-rank, 1000 candidates", t_ours * 1e6, "us",
-                    "bare numpy w+=d, phi@w, argsort", t_pipe * 1e6, r2, "ratio <= 2", r2 <= 2.0),
-        BenchResult("TPP update + re-rank, 1000 candidates", t_ours * 1e6, "us",
-                    "numpy stable argsort of the same scores alone", t_sort * 1e6, r1,
-                    note="for the record: the scores' matvec alone is ~2x the sort"),
+        BenchResult(
+            "TPP update + re-rank, 1000 candidates",
+            t_ours * 1e6,
+            "us",
+            "bare numpy w+=d, phi@w, argsort",
+            t_pipe * 1e6,
+            r2,
+            "ratio <= 2",
+            r2 <= 2.0,
+        ),
+        BenchResult(
+            "TPP update + re-rank, 1000 candidates",
+            t_ours * 1e6,
+            "us",
+            "numpy stable argsort of the same scores alone",
+            t_sort * 1e6,
+            r1,
+            note="for the record: the scores' matvec alone is ~2x the sort",
+        ),
     ]
 
 
@@ -125,12 +142,19 @@ def _bench_oracle(rng: np.random.Generator, C: float = 1.0) -> list[BenchResult]
     w = svc.coef_.ravel()
     obj_svc = 0.5 * w @ w + C * np.sum(np.maximum(0.0, 1.0 - y * (D @ w)) ** 2)
     ratio = t_ours / t_svc
-    return [BenchResult(
-        f"SVM-rank fit, {sum(cs.n for cs in sets)} x 219, {len(D)} pairs", t_ours, "s",
-        "LinearSVC on pairwise differences", t_svc, ratio, "ratio <= 1 and < 1 s",
-        ratio <= 1.0 and t_ours < 1.0,
-        note=f"objective {oracle.objective_:.6g} vs {obj_svc:.6g}",
-    )]
+    return [
+        BenchResult(
+            f"SVM-rank fit, {sum(cs.n for cs in sets)} x 219, {len(D)} pairs",
+            t_ours,
+            "s",
+            "LinearSVC on pairwise differences",
+            t_svc,
+            ratio,
+            "ratio <= 1 and < 1 s",
+            ratio <= 1.0 and t_ours < 1.0,
+            note=f"objective {oracle.objective_:.6g} vs {obj_svc:.6g}",
+        )
+    ]
 
 
 def _bench_mmp(rng: np.random.Generator) -> list[BenchResult]:
@@ -155,17 +179,31 @@ def _bench_mmp(rng: np.random.Generator) -> list[BenchResult]:
             per_round[t] = float(np.min(times))  # the least-disturbed repeat
         mmp.update(cs, shown, fb)
     base = MMP_ROUNDS[0]
-    out = [BenchResult(f"MMP-online round with {base} past feedbacks", per_round[base] * 1e3, "ms",
-                       note=f"{mmp.max_passes} passes")]
+    out = [
+        BenchResult(
+            f"MMP-online round with {base} past feedbacks",
+            per_round[base] * 1e3,
+            "ms",
+            note=f"{mmp.max_passes} passes",
+        )
+    ]
     for prev, t in zip(MMP_ROUNDS, MMP_ROUNDS[1:], strict=False):
         ratio = per_round[t] / per_round[base]
         norm = ratio / (t / base)
-        out.append(BenchResult(
-            f"MMP-online round with {t} past feedbacks", per_round[t] * 1e3, "ms",
-            f"round with {base}", per_round[base] * 1e3, ratio,
-            "ratio / (feedbacks ratio) <= 1.5 (linear 1, quadratic feedbacks ratio)", norm <= 1.5,
-            note=f"normalised {norm:.2f}; vs round with {prev}: {per_round[t] / per_round[prev]:.2f}x",
-        ))
+        out.append(
+            BenchResult(
+                f"MMP-online round with {t} past feedbacks",
+                per_round[t] * 1e3,
+                "ms",
+                f"round with {base}",
+                per_round[base] * 1e3,
+                ratio,
+                "ratio / (feedbacks ratio) <= 1.5 (linear 1, quadratic feedbacks ratio)",
+                norm <= 1.5,
+                note=f"normalised {norm:.2f}; vs round with {prev}: "
+                f"{per_round[t] / per_round[prev]:.2f}x",
+            )
+        )
     return out
 
 

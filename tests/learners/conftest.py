@@ -22,7 +22,9 @@ def random_sets(rng: np.random.Generator, n_sets: int, n_candidates: int) -> lis
     return [
         CandidateSet(
             task=tasks[i % len(tasks)],
-            trajectory_ids=tuple(f"{tasks[i % len(tasks)].task_id}/{i}-{k}" for k in range(n_candidates)),
+            trajectory_ids=tuple(
+                f"{tasks[i % len(tasks)].task_id}/{i}-{k}" for k in range(n_candidates)
+            ),
             phi=rng.normal(size=(n_candidates, PHI_DIM)),
         )
         for i in range(n_sets)

@@ -26,13 +26,22 @@ def _traj(task, k, *, clearance=0.15, tilt=0.0, x=None, waypoints=None):
         pos[:, 0] += (x - pos[:, 0]) * np.sin(np.pi * u)
     q = np.tile([np.cos(tilt / 2), np.sin(tilt / 2), 0, 0], (N, 1))
     wp = waypoints if waypoints is not None else np.zeros((N, 7)) + np.linspace(0, 1, N)[:, None]
-    return Trajectory(f"{task.task_id}/{k}", task.task_id, task.arm, wp, np.linspace(0, 5, N),
-                      np.hstack([pos, q]), "RRTConnect", k)
+    return Trajectory(
+        f"{task.task_id}/{k}",
+        task.task_id,
+        task.arm,
+        wp,
+        np.linspace(0, 5, N),
+        np.hstack([pos, q]),
+        "RRTConnect",
+        k,
+    )
 
 
 def _set(task, trajs):
-    return CandidateSet(task, tuple(t.trajectory_id for t in trajs), np.zeros((len(trajs), PHI_DIM)),
-                        tuple(trajs))
+    return CandidateSet(
+        task, tuple(t.trajectory_id for t in trajs), np.zeros((len(trajs), PHI_DIM)), tuple(trajs)
+    )
 
 
 def test_geometry_helpers():
@@ -40,8 +49,9 @@ def test_geometry_helpers():
     np.testing.assert_allclose(tilt_angles(q), [0.0, 0.6], atol=1e-12)
     task = get_task("h01-knife")
     px, py, pz = task.person.position
-    d = person_distances(np.array([[px + 1.0, py, pz + 1.0], [px, py, pz + task.person.height + 0.5]]),
-                         task.person)
+    d = person_distances(
+        np.array([[px + 1.0, py, pz + 1.0], [px, py, pz + task.person.height + 0.5]]), task.person
+    )
     np.testing.assert_allclose(d, [1.0 - task.person.radius, 0.5 - task.person.radius])
 
 
@@ -62,9 +72,12 @@ def test_manual_prefers_upright_high_and_far_from_the_person():
     # Each rule alone decides between otherwise equal trajectories.
     man = ManualPlanner()
     for a, b in [
-        (_traj(task, 0), _traj(task, 1, tilt=0.8)),                      # upright beats tilted
+        (_traj(task, 0), _traj(task, 1, tilt=0.8)),  # upright beats tilted
         (_traj(task, 0, clearance=0.15), _traj(task, 1, clearance=0.0)),  # carried beats dragged
-        (_traj(task, 0, clearance=0.15), _traj(task, 1, clearance=-0.05)),  # and through the counter
+        (
+            _traj(task, 0, clearance=0.15),
+            _traj(task, 1, clearance=-0.05),
+        ),  # and through the counter
         (_traj(task, 0, clearance=0.15), _traj(task, 1, clearance=0.8)),  # sensible beats lofty
         (_traj(task, 0), _traj(task, 1, x=task.person.position[0] - 0.4)),  # far beats near
     ]:

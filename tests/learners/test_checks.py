@@ -15,8 +15,12 @@ def _maker(name: str, rng: np.random.Generator):
 @pytest.mark.parametrize("name", LEARNER_NAMES)
 def test_every_registered_learner_passes_the_contract(name, candidate_sets, rng):
     check_learner(_maker(name, rng), candidate_sets, rng)
-    assert make_learner(name, **({"initial_weights": np.zeros(PHI_DIM)}
-                                 if name.endswith("-pretrained") else {})).name == name
+    assert (
+        make_learner(
+            name, **({"initial_weights": np.zeros(PHI_DIM)} if name.endswith("-pretrained") else {})
+        ).name
+        == name
+    )
 
 
 def test_pretrained_from_history(candidate_sets):
@@ -73,13 +77,16 @@ class _NotSelf(TPP):
         return None
 
 
-@pytest.mark.parametrize(("cls", "match"), [
-    (_Unstable, "ties"),
-    (_Mutating, "mutated"),
-    (_Random, "deterministic"),
-    (_KeepsState, "clone"),
-    (_NotSelf, "return self"),
-])
+@pytest.mark.parametrize(
+    ("cls", "match"),
+    [
+        (_Unstable, "ties"),
+        (_Mutating, "mutated"),
+        (_Random, "deterministic"),
+        (_KeepsState, "clone"),
+        (_NotSelf, "return self"),
+    ],
+)
 def test_checker_catches_broken_learners(cls, match, candidate_sets, rng):
     with pytest.raises(ContractError, match=match):
         check_learner(cls, candidate_sets, rng)

@@ -23,10 +23,19 @@ def _reference_solve(examples, C, d):
     for i, (Y, yb) in enumerate(examples):
         psi = yb[None] - Y
         delta = np.linalg.norm(psi, axis=1)
-        cons.append({"type": "ineq",
-                     "fun": lambda z, psi=psi, delta=delta, i=i: psi @ z[:d] + z[d + i] - delta})
-    res = minimize(lambda z: 0.5 * z[:d] @ z[:d] + C * z[d:].sum(), np.zeros(d + k),
-                   constraints=cons, method="SLSQP", options={"ftol": 1e-12, "maxiter": 2000})
+        cons.append(
+            {
+                "type": "ineq",
+                "fun": lambda z, psi=psi, delta=delta, i=i: psi @ z[:d] + z[d + i] - delta,
+            }
+        )
+    res = minimize(
+        lambda z: 0.5 * z[:d] @ z[:d] + C * z[d:].sum(),
+        np.zeros(d + k),
+        constraints=cons,
+        method="SLSQP",
+        options={"ftol": 1e-12, "maxiter": 2000},
+    )
     assert res.success
     return res
 
@@ -76,7 +85,9 @@ def test_initial_weights_are_the_prior(candidate_sets, rng):
 
 
 def test_select_C_in_hindsight():
-    best, table = MMPOnline.select_C_in_hindsight(lambda c: -abs(np.log10(c) - 1), grid=[0.1, 1, 10, 100])
+    best, table = MMPOnline.select_C_in_hindsight(
+        lambda c: -abs(np.log10(c) - 1), grid=[0.1, 1, 10, 100]
+    )
     assert best == 10.0 and set(table) == {0.1, 1.0, 10.0, 100.0}
     with pytest.raises(ConfigError):
         MMPOnline.select_C_in_hindsight(lambda c: 0.0, grid=[0.0])

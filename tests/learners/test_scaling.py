@@ -9,8 +9,8 @@ from simulation.feature_layout import PHI_DIM
 def test_scales_to_unit_std_and_leaves_constant_dims(candidate_sets, rng):
     sets = candidate_sets
     for cs in sets:
-        cs.phi[:, 5] = 3.0      # constant indicator (frozen dataclass, writable array: test only)
-        cs.phi[:, 7] *= 100.0   # a dimension in centimetres
+        cs.phi[:, 5] = 3.0  # constant indicator (frozen dataclass, writable array: test only)
+        cs.phi[:, 7] *= 100.0  # a dimension in centimetres
     sc = FeatureScaler()
     out = sc.fit_transform(sets)
     X = np.vstack([cs.phi for cs in out])

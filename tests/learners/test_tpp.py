@@ -36,7 +36,9 @@ def test_initial_weights_are_copied_and_sliced(candidate_sets):
     t.update(candidate_sets[0], 0, candidate_sets[0].phi[1])
     np.testing.assert_array_equal(w0, np.arange(PHI_DIM))  # the parameter is untouched
     sl = FEATURE_GROUPS["robot-arm"]
-    np.testing.assert_allclose(t.w_, w0[sl] + candidate_sets[0].phi[1, sl] - candidate_sets[0].phi[0, sl])
+    np.testing.assert_allclose(
+        t.w_, w0[sl] + candidate_sets[0].phi[1, sl] - candidate_sets[0].phi[0, sl]
+    )
 
 
 def test_fit_feedback_replays_history(candidate_sets):
