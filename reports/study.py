@@ -40,6 +40,7 @@ import math
 import os
 import time
 import tomllib
+from functools import lru_cache
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -344,6 +345,22 @@ class StudyContext:
     """Personas whose gains are in ``gains`` (self and cross scores)."""
     featurizer: Any = None
     """phi of zero-G edits, scaled like ``sets`` (None: the users' default featurizer)."""
+    scores: Mapping[tuple[str | None, str], np.ndarray] = field(default_factory=dict)
+    """(persona, task id) -> (n,) the expert persona's s* of the task's candidates."""
+
+    def preference(self, cell: Cell, task_ids: Sequence[str]) -> Any:
+        """The cell's hidden preference model, serving the known s* of ``task_ids``' candidates."""
+        if cell.user == "linear":
+            model = _linear(cell.seed)
+            s = {i: float(v) for t in task_ids
+                 for i, v in zip(self.sets[t].trajectory_ids, model.score(self.sets[t]),
+                                 strict=True)}
+        else:
+            model = _expert(cell.persona)
+            s = {i: float(v) for t in task_ids
+                 for i, v in zip(self.sets[t].trajectory_ids, self.scores[(cell.persona, t)],
+                                 strict=True)}
+        return CachedPreference(model, s)
 
 
 def _labels_gains(dataset: Any, sets: Mapping[str, Any]) -> dict[tuple[str | None, str], np.ndarray]:
@@ -415,22 +432,77 @@ def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyCo
     sets, scaler = _scale(list(raw.values()))
     personas: tuple[str | None, ...] = config.personas if config.user == "expert" else ()
     gains: dict[tuple[str | None, str], np.ndarray] = {}
+    scores: dict[tuple[str | None, str], np.ndarray] = {}
     if personas:
         from_labels = _labels_gains(ds, raw)
         for p in personas:
+            model = _expert(p)
             for t in load:
+                scores[(p, t)] = np.asarray(model.score(sets[t]), dtype=np.float64)
                 g = from_labels.get((p, t))
-                if g is None:
-                    model = _expert(p)
-                    g = _likert(model.score(sets[t]), sets[t], model)
-                gains[(p, t)] = g
+                gains[(p, t)] = g if g is not None else _likert(scores[(p, t)], sets[t], model)
     ctx = StudyContext(config=config, sets=sets, train_ids=train_ids, gains=gains,
-                       persona_names=personas or (None,), featurizer=ScaledFeaturizer(scaler))
+                       persona_names=personas or (None,), featurizer=ScaledFeaturizer(scaler),
+                       scores=scores)
     return ctx, build_grid(config, test)
 
 
 # --------------------------------------------------------------------------------------------
 # Adapters to the users and learners (one place to change when their interfaces move)
+
+
+class CachedPreference:
+    """A preference model whose s* of known candidates is looked up, not recomputed.
+
+    The simulated user asks for s* of the ranked set every round; for the expert that is a
+    geometric evaluation of every candidate, the same in every round and cell of a task. The
+    study computes it once per (persona, task) and serves it from here; trajectories that are
+    not candidates (zero-G edits) go to the wrapped model.
+    """
+
+    def __new__(cls, model: Any, scores: Mapping[str, float]):
+        from labeling.base import PreferenceModel
+
+        # Built as a subclass of PreferenceModel at call time so that importing this module
+        # does not import labeling (and SimulatedUser's isinstance check holds).
+        sub = _cached_class(PreferenceModel)
+        obj = object.__new__(sub)
+        obj.model = model
+        obj.scores = dict(scores)
+        obj.name = getattr(model, "name", "model")
+        obj.supports_myopia = getattr(model, "supports_myopia", False)
+        return obj
+
+
+@lru_cache(maxsize=1)
+def _cached_class(base: type) -> type:
+    class _Cached(base):  # type: ignore[misc, valid-type]
+        def score(self, cs: Any) -> np.ndarray:
+            try:
+                return np.fromiter((self.scores[t] for t in cs.trajectory_ids), np.float64, cs.n)
+            except KeyError:
+                return np.asarray(self.model.score(cs), dtype=np.float64)
+
+        def score_trajectories(self, task, trajectories, phi=None, **kw):
+            return self.model.score_trajectories(task, trajectories, phi, **kw)
+
+        def score_myopic(self, cs, gamma):
+            return self.model.score_myopic(cs, gamma)
+
+        def __getattr__(self, name):  # persona, norm_w_, w_ ... of the wrapped model
+            if name in ("model", "scores"):
+                raise AttributeError(name)
+            return getattr(self.model, name)
+
+        def __reduce__(self):
+            return (CachedPreference, (self.model, self.scores))
+
+        @property
+        def labeller_id(self) -> str:
+            return self.model.labeller_id
+
+    _Cached.__name__ = _Cached.__qualname__ = "CachedPreference"
+    return _Cached
 
 
 def _expert(persona: str | None) -> Any:
@@ -520,7 +592,7 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
     """Play the rounds of ``cell`` with learner hyper-parameter ``c``."""
     cfg = ctx.config
     cs_full = ctx.sets[cell.task_id]
-    pref = _linear(cell.seed) if cell.user == "linear" else _expert(cell.persona)
+    pref = ctx.preference(cell, [cell.task_id, *ctx.train_ids.get(cell.task_id, ())])
     s_full = np.asarray(pref.score(cs_full), dtype=np.float64)
     if cell.user == "linear":
         gains_full = _likert(s_full, cs_full, pref)
@@ -900,15 +972,12 @@ def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], workers: int
                 finished: int, total: int, progress: Callable[[int, int], None] | None) -> int:
     import ray
 
+    from datasets.build import start_ray
+
     address = ctx.config.ray_address or os.environ.get("RAY_ADDRESS")
-    started = False
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                     configure_logging=False)
-        started = True
+    # A new local instance on loopback unless an address is given (the same rule as
+    # `coactive generate`); a Ray already initialised in this process is used as it is.
+    started = start_ray(workers, address)
     try:
         n_cpus = int(ray.cluster_resources().get("CPU", workers)) if address else workers
         size = ctx.config.batch_size or max(1, math.ceil(len(todo) / (4 * max(1, n_cpus))))
