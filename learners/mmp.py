@@ -214,11 +214,13 @@ class MMPOnline(Learner):
 
     @staticmethod
     def select_C_in_hindsight(
-        run_fn: Callable[[float], float], grid: Iterable[float] = C_GRID
+        grid: Iterable[float] | None, run_fn: Callable[[float], float]
     ) -> tuple[float, dict[float, float]]:
         """Choose C in hindsight: ``run_fn(C)`` runs the whole study cell with that C and returns
-        its figure of merit (higher is better, e.g. mean nDCG@1 over rounds). Returns the best C
-        (the smallest among ties) and every C's figure, for the record."""
+        its figure of merit (higher is better, e.g. mean nDCG@1 over rounds); ``grid`` None means
+        :data:`C_GRID`. Returns the best C (the smallest among ties) and every C's figure, for
+        the record."""
+        grid = C_GRID if grid is None else grid
         results: dict[float, float] = {}
         for c in grid:
             c = float(c)

@@ -4,6 +4,7 @@ from scipy.optimize import minimize
 
 from coactive.errors import ConfigError
 from learners import MMPOnline
+from learners.mmp import C_GRID
 from simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
 
 
@@ -86,11 +87,13 @@ def test_initial_weights_are_the_prior(candidate_sets, rng):
 
 def test_select_C_in_hindsight():
     best, table = MMPOnline.select_C_in_hindsight(
-        lambda c: -abs(np.log10(c) - 1), grid=[0.1, 1, 10, 100]
+        [0.1, 1, 10, 100], lambda c: -abs(np.log10(c) - 1)
     )
     assert best == 10.0 and set(table) == {0.1, 1.0, 10.0, 100.0}
+    best, table = MMPOnline.select_C_in_hindsight(None, lambda c: 1.0)  # ties: the smallest C
+    assert best == min(C_GRID) and len(table) == len(C_GRID)
     with pytest.raises(ConfigError):
-        MMPOnline.select_C_in_hindsight(lambda c: 0.0, grid=[0.0])
+        MMPOnline.select_C_in_hindsight([0.0], lambda c: 0.0)
 
 
 def test_rejects_bad_C(candidate_sets):
