@@ -1,0 +1,52 @@
+"""Tiny datasets for the study, report and recording tests, built once per session.
+
+Synthetic candidates (see :func:`reports.benchmarks.bench_study.synthetic_dataset`): smooth
+joint-space motions of Baxter's arm, the item's poses from forward kinematics and the project's
+real features, written through the Dataset API, for three base tasks (one per activity type)
+and the three generalisation variants of one of them. The simulated expert's labels are added
+for the default persona, so the studies take their nDCG gains from the ``labels`` table.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+BASE = ("m01-cereal", "e01-eggs", "h01-knife")
+VARIANTS = ("m01-cereal~object", "m01-cereal~env", "m01-cereal~both")
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory):
+    from labeling.likert import label_dataset
+    from reports.benchmarks.bench_study import synthetic_dataset
+    from datasets import Dataset
+
+    out = synthetic_dataset(tmp_path_factory.mktemp("data") / "ds", BASE + VARIANTS, per_task=10,
+                            seed=7)
+    label_dataset(Dataset(out), "expert", persona="default", seed=0, noise=0.0)
+    return out
+
+
+@pytest.fixture(scope="session")
+def base_only_dataset(tmp_path_factory):
+    from reports.benchmarks.bench_study import synthetic_dataset
+
+    return synthetic_dataset(tmp_path_factory.mktemp("data") / "base", BASE[:2], per_task=6,
+                             seed=3)
+
+
+SMALL_TABLE1 = dict(
+    algorithms=("geometric", "manual", "tpp:robot-arm", "tpp", "mmp-online"),
+    seeds=3, rounds=8, noises=(0.1,), workers=-1, mmp_c_grid=(0.1, 10.0),
+)
+"""The table1 preset, reduced: every kind of algorithm, three seeds, eight rounds."""
+
+
+@pytest.fixture(scope="session")
+def table1_run(tiny_dataset, tmp_path_factory):
+    """A reduced table1 study, run in-process, with its recording."""
+    from reports.study import load_config, run_study
+
+    run = tmp_path_factory.mktemp("runs") / "table1"
+    run_study(load_config("table1", overrides=SMALL_TABLE1), tiny_dataset, run)
+    return run

@@ -1,0 +1,228 @@
+"""The study runner: config precedence, the grid, cells, resume, determinism, Ray."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from coactive.errors import ConfigError, DatasetError
+from reports.study import (
+    StudyConfig, build_grid, load_config, read_cells, read_rounds, read_study, read_trace,
+    run_study, study_tasks,
+)
+from tests.reports.conftest import BASE, SMALL_TABLE1
+
+
+def test_flags_win_over_file_which_wins_over_preset(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('preset = "regret-bound"\nrounds = 50\nalphas = [0.5, 1.0]\n[study]\nseeds = 2\n')
+    cfg = load_config(None, f, {"rounds": 7, "workers": None})
+    assert cfg.study == "regret-bound" and cfg.user == "linear"  # from the preset
+    assert cfg.alphas == (0.5, 1.0) and cfg.seeds == 2  # from the file
+    assert cfg.rounds == 7  # the flag
+    assert load_config("table1").rounds == 20 and load_config("table1").seeds == 10
+
+
+@pytest.mark.parametrize("bad", [
+    {"algorithms": ("tpp", "svm")}, {"alphas": (0.0,)}, {"alphas": (1.5,)}, {"rounds": 0},
+    {"user": "robot"}, {"feedback": "shout"}, {"noises": (-0.1,)}, {"variants": ("moon",)},
+    {"seeds": 1.5}, {"nonsense": 1},
+])
+def test_bad_settings_are_refused(bad):
+    with pytest.raises(ConfigError):
+        load_config(None, None, bad)
+
+
+def test_unknown_preset_and_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="known: table1"):
+        load_config("table2")
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(None, tmp_path / "nope.toml")
+
+
+def test_grid_is_the_full_product():
+    cfg = StudyConfig(algorithms=("tpp", "mmp-online"), user="linear", alphas=(0.25, 1.0),
+                      noises=(0.0, 0.1, 0.2), seeds=4)
+    cells = build_grid(cfg, ["a", "b"])
+    assert len(cells) == 2 * 2 * 3 * 2 * 4
+    assert len({c.key for c in cells}) == len(cells)
+    assert {c.seed for c in cells} == set(cfg.seed_values())
+    # personas only multiply the expert's cells
+    assert len(build_grid(StudyConfig(personas=("default", "cautious")), ["a"])) == 2
+    assert len(build_grid(StudyConfig(user="linear", personas=("default", "cautious")), ["a"])) == 1
+
+
+class _NoVariants:
+    def task_ids(self):
+        return list(BASE)
+
+    def has_variants(self):
+        return False
+
+
+def test_generalization_on_a_dataset_without_variants_says_how_to_build_one():
+    with pytest.raises(DatasetError, match="coactive generate --tasks all"):
+        study_tasks(load_config("generalization"), _NoVariants())
+
+
+def test_generalization_refuses_real_dataset_without_variants(base_only_dataset, tmp_path):
+    with pytest.raises(DatasetError, match="coactive generate --tasks all"):
+        run_study(load_config("generalization", overrides={"workers": -1}), base_only_dataset,
+                  tmp_path / "run")
+    assert not (tmp_path / "run" / "rounds").exists()  # stopped before any work
+
+
+def test_small_table1_rows_and_manifest(table1_run, tiny_dataset):
+    df = read_rounds(table1_run)
+    cfg = load_config("table1", overrides=SMALL_TABLE1)
+    n_cells = len(SMALL_TABLE1["algorithms"]) * len(BASE) * SMALL_TABLE1["seeds"]
+    assert len(df) == n_cells * SMALL_TABLE1["rounds"]
+    assert sorted(df["round"].unique()) == list(range(1, 9))
+    assert set(df["task_id"]) == set(BASE)  # base tasks only, not the variants
+    assert df["bound"].isna().all()  # the expert has no w*
+    assert ((df["ndcg1"] >= 0) & (df["ndcg1"] <= 1) & (df["ndcg3"] <= 1)).all()
+    assert (df["regret"] >= 0).all()
+    # avg_regret is the running mean of regret within each cell
+    for _, g in df.groupby(["algorithm", "task_id", "seed"]):
+        np.testing.assert_allclose(g["avg_regret"], g["regret"].cumsum() / g["round"])
+    # the activity column follows the catalogue
+    assert dict(df.groupby("task_id")["activity"].first()) == {
+        "m01-cereal": "manipulation", "e01-eggs": "environment", "h01-knife": "human"}
+    study = read_study(table1_run)
+    import coactive
+
+    assert study["coactive_version"] == coactive.__version__
+    assert study["seeds"] == list(cfg.seed_values())
+    assert study["config"]["algorithms"] == list(SMALL_TABLE1["algorithms"])
+    cells = read_cells(table1_run)
+    assert len(cells) == n_cells
+    mmp = cells[cells["algorithm"] == "mmp-online"]
+    assert set(mmp["C"]) <= {0.1, 10.0} and mmp["C"].notna().all()
+    assert cells[cells["algorithm"] != "mmp-online"]["C"].isna().all()
+    trace = read_trace(table1_run)
+    assert len(trace) == len(df)
+    assert trace["top_trajectory_id"].str.startswith(tuple(b + "/" for b in BASE)).all()
+
+
+def test_regret_and_ndcg_are_those_of_the_shown_trajectory(table1_run, tiny_dataset):
+    """Recompute round 1 of one TPP cell: TPP starts at w = 0, so it shows the planner's first
+    candidate; its regret is max s* - s* of it, its nDCG@1 gain over the best gain."""
+    from datasets import Dataset
+    from labeling.preferences import ExpertUser
+
+    df = read_rounds(table1_run)
+    trace = read_trace(table1_run)
+    row = df[(df["algorithm"] == "tpp") & (df["task_id"] == "e01-eggs") & (df["round"] == 1)].iloc[0]
+    top = trace[(trace["algorithm"] == "tpp") & (trace["task_id"] == "e01-eggs")
+                & (trace["round"] == 1)].iloc[0]["top_trajectory_id"]
+    cs = Dataset(tiny_dataset).candidate_set("e01-eggs", with_trajectories=True)
+    assert top == cs.trajectory_ids[0]
+    s = ExpertUser().score(cs)
+    assert row["regret"] == pytest.approx(s.max() - s[0])
+    labels = Dataset(tiny_dataset).read_labels().to_pandas().set_index("trajectory_id")["rating"]
+    gains = labels.loc[list(cs.trajectory_ids)].to_numpy(float)
+    assert row["ndcg1"] == pytest.approx(gains[0] / gains.max())
+
+
+def _frame(run):
+    return read_rounds(run).reset_index(drop=True)
+
+
+def test_same_seeds_same_rows_and_other_seed_differs(tiny_dataset, tmp_path):
+    over = dict(algorithms=("tpp", "manual"), seeds=2, rounds=6, noises=(0.3,), workers=-1,
+                record=False, tasks=("e01-eggs",))
+    cfg = load_config("table1", overrides=over)
+    run_study(cfg, tiny_dataset, tmp_path / "a")
+    run_study(cfg, tiny_dataset, tmp_path / "b")
+    pd.testing.assert_frame_equal(_frame(tmp_path / "a"), _frame(tmp_path / "b"))
+    run_study(load_config("table1", overrides={**over, "seed": 99}), tiny_dataset, tmp_path / "c")
+    a, c = _frame(tmp_path / "a"), _frame(tmp_path / "c")
+    assert not set(a["seed"]) & set(c["seed"])
+    assert not np.array_equal(a["ndcg3"].to_numpy(), c["ndcg3"].to_numpy()) or \
+        not np.array_equal(a["regret"].to_numpy(), c["regret"].to_numpy())
+
+
+def test_resume_skips_done_cells_and_rebuilds_a_torn_batch(tiny_dataset, tmp_path):
+    from datasets.io import part_files
+
+    over = dict(algorithms=("tpp", "geometric"), seeds=2, rounds=5, noises=(0.2,), workers=-1,
+                record=False, batch_size=2)
+    cfg = load_config("table1", overrides=over)
+    full = tmp_path / "full"
+    run_study(cfg, tiny_dataset, full)
+    run = tmp_path / "run"
+    first = run_study(cfg, tiny_dataset, run)
+    assert first.cells_run == first.cells_total == 12
+    again = run_study(cfg, tiny_dataset, run)
+    assert again.cells_run == 0
+    # A batch that died after its rounds part but before its cells part is redone.
+    victim = part_files(run / "cells")[0]
+    victim.unlink()
+    third = run_study(cfg, tiny_dataset, run)
+    assert third.cells_run == 2
+    pd.testing.assert_frame_equal(_frame(run), _frame(full))
+    assert len(part_files(run / "rounds")) == len(part_files(run / "cells")) == 6
+
+
+def test_a_run_with_another_config_is_refused(tiny_dataset, tmp_path):
+    over = dict(algorithms=("geometric",), seeds=1, rounds=3, workers=-1, record=False,
+                tasks=("m01-cereal",))
+    run_study(load_config("table1", overrides=over), tiny_dataset, tmp_path / "r")
+    with pytest.raises(ConfigError, match="different config"):
+        run_study(load_config("table1", overrides={**over, "rounds": 4}), tiny_dataset,
+                  tmp_path / "r")
+    # workers and recording are not part of what a cell computes
+    res = run_study(load_config("table1", overrides={**over, "batch_size": 3}), tiny_dataset,
+                    tmp_path / "r")
+    assert res.cells_run == 0
+
+
+def test_generalization_pretrained_and_oracle(tiny_dataset, tmp_path):
+    cfg = load_config("generalization", overrides=dict(
+        seeds=2, rounds=4, workers=-1, record=False, tasks=("m01-cereal",),
+        algorithms=("tpp-pretrained", "tpp", "oracle-svm", "manual"), pretrain_rounds=3))
+    run_study(cfg, tiny_dataset, tmp_path / "g")
+    df = read_rounds(tmp_path / "g")
+    assert set(df["task_id"]) == set(
+        f"m01-cereal~{k}" for k in ("object", "env", "both"))
+    first = df[df["round"] == 1].set_index(["algorithm", "task_id", "seed"])
+    # untrained TPP shows the planner's first candidate; pre-trained TPP has learned weights
+    # and Oracle-SVM never changes its ranking
+    tr = read_trace(tmp_path / "g")
+    orc = tr[tr["algorithm"] == "oracle-svm"].groupby(["task_id", "seed"])["top_trajectory_id"]
+    assert (orc.nunique() == 1).all()
+    assert len(first) == 4 * 3 * 2
+
+
+def test_user_study_counts_and_cross_scores(tiny_dataset, tmp_path):
+    cfg = load_config("user-study", overrides=dict(
+        personas=("cautious", "efficient"), feedback="rerank", seeds=1, rounds=10,
+        workers=-1, record=False, satisfied_tol=0.05, max_tasks=2, noises=(0.0,)))
+    run_study(cfg, tiny_dataset, tmp_path / "u")
+    cells = read_cells(tmp_path / "u")
+    assert set(cells["persona"]) == {"cautious", "efficient"}
+    assert len(cells) == 2 * 2
+    for _, c in cells.iterrows():
+        cross = json.loads(c["cross_scores"])
+        assert set(cross) == {"cautious", "efficient"} - {c["persona"]}
+        assert 1 <= c["self_score"] <= 5
+        assert c["n_rerank"] + c["n_zerog"] <= c["rounds_played"]
+        if c["satisfied_round"] == c["satisfied_round"]:  # not NaN: the cell ended there
+            assert c["rounds_played"] == c["satisfied_round"]
+    df = read_rounds(tmp_path / "u")
+    assert df.groupby(["persona", "task_id"])["round"].max().le(10).all()
+
+
+@pytest.mark.ray
+def test_ray_gives_the_same_rows_as_in_process(tiny_dataset, tmp_path):
+    over = dict(algorithms=("tpp", "mmp-online", "geometric"), seeds=2, rounds=5,
+                noises=(0.2,), record=False, mmp_c_grid=(1.0,))
+    run_study(load_config("table1", overrides={**over, "workers": -1}), tiny_dataset,
+              tmp_path / "local")
+    res = run_study(load_config("table1", overrides={**over, "workers": 2}), tiny_dataset,
+                    tmp_path / "ray")
+    assert res.cells_run == 18
+    pd.testing.assert_frame_equal(_frame(tmp_path / "local"), _frame(tmp_path / "ray"))
