@@ -31,7 +31,8 @@ import os
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -203,7 +204,37 @@ def _store(ds: Any, result: dict[str, Any], render: bool) -> None:
                  seconds=round(float(result["seconds"]), 3))
 
 
-def _start_ray(workers: int | None, ray_address: str | None) -> bool:
+@contextmanager
+def _loopback_only() -> Iterator[None]:
+    """While active, a locally started Ray binds to 127.0.0.1.
+
+    ``ray.init`` turns ``_node_ip_address="127.0.0.1"`` into the machine's routable address
+    unless Ray believes it is on a single-machine platform; that switch (named for Windows and
+    macOS, read through ``ray_constants``) is the only way to keep a local instance on
+    loopback. It is restored afterwards, so that it leaks neither into this process's later
+    Ray use nor into subprocesses (where it would forbid joining a multi-node cluster).
+    """
+    try:
+        from ray._private import ray_constants
+    except ImportError:  # a Ray without the switch: it binds where it binds
+        yield
+        return
+    key = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+    old_env, old_const = os.environ.get(key), getattr(ray_constants, "ENABLE_RAY_CLUSTER", None)
+    os.environ[key] = "0"
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        yield
+    finally:
+        if old_env is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = old_env
+        if old_const is not None:
+            ray_constants.ENABLE_RAY_CLUSTER = old_const
+
+
+def start_ray(workers: int | None, ray_address: str | None) -> bool:
     """Connect to or start Ray; True if this call started (and must stop) it."""
     import ray
 
@@ -214,8 +245,11 @@ def _start_ray(workers: int | None, ray_address: str | None) -> bool:
     if address:
         ray.init(address=address, **common)
     else:
-        ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
-                 _node_ip_address="127.0.0.1", **common)
+        # address="local": a new instance even when another Ray runs on this machine (with
+        # address=None, Ray would join whichever local instance it finds).
+        with _loopback_only():
+            ray.init(address="local", num_cpus=workers or os.cpu_count() or 1,
+                     include_dashboard=False, _node_ip_address="127.0.0.1", **common)
     return True
 
 
@@ -265,7 +299,7 @@ def generate(
     if todo:
         import ray
 
-        started = _start_ray(workers, ray_address)
+        started = start_ray(workers, ray_address)
         try:
             fail_hook = _parse_fail_hook(os.environ.get(FAIL_ENV))
             remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=True)(build_task)
@@ -321,4 +355,4 @@ def _progress_bar(total: int, enabled: bool):
                 dynamic_ncols=True)
 
 
-__all__ = ["DEFAULT_PER_TASK", "FAIL_ENV", "GenerateReport", "build_task", "generate"]
+__all__ = ["DEFAULT_PER_TASK", "FAIL_ENV", "GenerateReport", "build_task", "generate", "start_ray"]

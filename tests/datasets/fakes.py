@@ -52,3 +52,13 @@ def featurize(task: Task, trajectories) -> FakeFeatureSet:
         v = np.resize(np.r_[t.waypoints.mean(0), t.item_poses.std(0), t.times[-1]], PHI_DIM)
         rows.append(v)
     return FakeFeatureSet(task.task_id, tuple(t.trajectory_id for t in trajectories), np.array(rows))
+
+
+def slow_sample_candidates(task: Task, n: int, seed: int) -> list[Trajectory]:
+    """The real planner after a pause, so that a test can kill a run between two tasks."""
+    import time
+
+    from simulation.planner import sample_candidates as plan
+
+    time.sleep(2.0)
+    return plan(task, n, seed)
