@@ -23,6 +23,7 @@ Bad input gets a 4xx whose ``detail`` says what was wrong, and changes nothing.
 
 
 
+import gc
 import hashlib
 import hmac
 import json
@@ -197,6 +198,10 @@ def create_app(
     async def lifespan(app: FastAPI):
         svc.store.open()
         svc.load_history()
+        # Everything loaded so far lives as long as the server: keep the cyclic garbage
+        # collector from walking it again and again (its full passes showed up as p99 stalls).
+        gc.collect()
+        gc.freeze()
         try:
             yield
         finally:
@@ -211,7 +216,7 @@ def create_app(
     app.state.service = svc
     bearer = HTTPBearer(auto_error=False, description="A labeller token from `coactive labellers add`")
 
-    def who(
+    async def who(
         creds: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
     ) -> Labeller:
         if creds is None or not creds.credentials:
@@ -223,12 +228,12 @@ def create_app(
                                 headers={"WWW-Authenticate": "Bearer"})
         return found
 
-    def labeller(lab: Annotated[Labeller, Depends(who)]) -> Labeller:
+    async def labeller(lab: Annotated[Labeller, Depends(who)]) -> Labeller:
         if not lab.can_label:
             raise _fail(403, "the --admin-token reads statistics only; label with a labeller token")
         return lab
 
-    def admin(lab: Annotated[Labeller, Depends(who)]) -> Labeller:
+    async def admin(lab: Annotated[Labeller, Depends(who)]) -> Labeller:
         if not lab.admin:
             raise _fail(403, f"labeller {lab.name!r} is not an admin; /api/stats needs an admin token")
         return lab
@@ -250,12 +255,12 @@ def create_app(
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
 
     @app.get("/api/me")
-    def me(lab: Annotated[Labeller, Depends(who)]) -> dict[str, Any]:
+    async def me(lab: Annotated[Labeller, Depends(who)]) -> dict[str, Any]:
         """Who this token belongs to."""
         return {"name": lab.name, "admin": lab.admin, "can_label": lab.can_label}
 
     @app.get("/api/next", responses={204: {"description": "Nothing is left for this labeller"}})
-    def next_unit(
+    async def next_unit(
         lab: Annotated[Labeller, Depends(labeller)],
         mode: Literal["likert", "rerank", "pairwise"] = "likert",
     ) -> Any:
@@ -265,9 +270,10 @@ def create_app(
             if tid is None:
                 return Response(status_code=204)
             c = svc.catalog.by_id[tid]
-            return {"mode": mode, **svc.catalog.info(c.task_id), "trajectory_id": tid,
-                    "video_url": svc.video_url(tid),
-                    "progress": progress(svc.likert, lab.name, "rated")}
+            # JSONResponse directly: plain JSON types already, no encoder pass needed
+            return JSONResponse({"mode": mode, **svc.catalog.info(c.task_id),
+                                 "trajectory_id": tid, "video_url": svc.video_url(tid),
+                                 "progress": progress(svc.likert, lab.name, "rated")})
         if mode == "rerank":
             task = svc.rerank.next_for(lab.name)
             if task is None:
@@ -296,8 +302,9 @@ def create_app(
             raise _fail(503, f"not stored, try again: {exc}") from None
         a.confirm(name, unit)
 
-    @app.post("/api/ratings", status_code=201, response_model=RatingOut,
-              responses={404: {"description": "Unknown trajectory"},
+    @app.post("/api/ratings", status_code=201, response_model=None,
+              responses={201: {"model": RatingOut, "description": "Stored durably"},
+                         404: {"description": "Unknown trajectory"},
                          409: {"description": "Already rated by you, or it has its ratings"}})
     async def post_rating(body: RatingIn, lab: Annotated[Labeller, Depends(labeller)]) -> Any:
         """Store a Likert rating; answers once it is durable."""
@@ -307,8 +314,8 @@ def create_app(
                "task_id": c.task_id, "labeller": lab.name, "source": "human",
                "rating": body.rating, "created_at": now, "persona": None, "seed": None}
         await store_judgement(svc.likert, c.trajectory_id, lab.name, "labels", row)
-        return {**{k: row[k] for k in ("label_id", "trajectory_id", "task_id", "labeller",
-                                        "rating")}, "created_at": iso(now)}
+        out = {k: row[k] for k in ("label_id", "trajectory_id", "task_id", "labeller", "rating")}
+        return JSONResponse({**out, "created_at": iso(now)}, status_code=201)
 
     def event(kind: str, task: str, name: str, shown: str, feedback: str, other: str | None,
               preference: str | None, meta: dict[str, Any]) -> dict[str, Any]:
@@ -367,7 +374,7 @@ def create_app(
         return event_out(row)
 
     @app.post("/api/skip", responses={404: {"description": "Unknown unit"}})
-    def post_skip(body: SkipIn, lab: Annotated[Labeller, Depends(labeller)]) -> dict[str, Any]:
+    async def post_skip(body: SkipIn, lab: Annotated[Labeller, Depends(labeller)]) -> dict[str, Any]:
         """Do not offer this trajectory / task / pair to me again."""
         if body.mode == "likert":
             if body.trajectory_id is None:

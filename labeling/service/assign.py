@@ -67,6 +67,8 @@ class Assigner:
         self._skipped: dict[str, set[Hashable]] = {}
         self._done: dict[str, int] = {}
         self._full_upto = 0  # units before this index have k judgements (they never reopen)
+        self._n_open = len(self.units)  # units with fewer than k judgements
+        self._mine: dict[str, set[Hashable]] = {}  # labeller -> units they judged
 
     def __contains__(self, unit: Hashable) -> bool:
         return unit in self._judged
@@ -77,8 +79,14 @@ class Assigner:
         with self._lock:
             judged = self._judged.get(unit)
             if judged is not None and labeller not in judged:
-                judged.add(labeller)
+                self._add(labeller, unit, judged)
                 self._done[labeller] = self._done.get(labeller, 0) + 1
+
+    def _add(self, labeller: str, unit: Hashable, judged: set[str]) -> None:
+        judged.add(labeller)
+        self._mine.setdefault(labeller, set()).add(unit)
+        if len(judged) == self.k:
+            self._n_open -= 1
 
     def _live_leases(self, unit: Hashable, now: float, *, besides: str | None = None) -> int:
         leases = self._leases.get(unit)
@@ -141,7 +149,7 @@ class Assigner:
                     f"{unit!r} already has {len(judged)} of {self.k} judgements and "
                     f"{others} handed out to other labellers"
                 )
-            judged.add(labeller)  # a concurrent duplicate now fails the check above
+            self._add(labeller, unit, judged)  # a concurrent duplicate now fails the check above
             if self._held.get(labeller) == unit:
                 self._release(labeller)
             else:
@@ -155,7 +163,12 @@ class Assigner:
     def cancel(self, labeller: str, unit: Hashable) -> None:
         """The reserved judgement could not be stored: undo :meth:`reserve`."""
         with self._lock:
-            self._judged.get(unit, set()).discard(labeller)
+            judged = self._judged.get(unit)
+            if judged is not None and labeller in judged:
+                if len(judged) == self.k:
+                    self._n_open += 1
+                judged.discard(labeller)
+                self._mine.get(labeller, set()).discard(unit)
 
     def skip(self, labeller: str, unit: Hashable) -> None:
         """``labeller`` does not want to judge ``unit``: never offer it to them again."""
@@ -174,13 +187,11 @@ class Assigner:
     def progress(self, labeller: str) -> Progress:
         """Units judged by ``labeller`` and the number still open to them."""
         with self._lock:
-            skipped = self._skipped.get(labeller, ())
-            open_ = sum(
-                1
-                for i in range(self._full_upto, len(self.units))
-                if len(j := self._judged[u := self.units[i]]) < self.k
-                and labeller not in j
-                and u not in skipped
+            # Open units minus those closed to this labeller (judged or skipped by them):
+            # proportional to what the labeller did, not to the number of units.
+            closed_to_them = self._mine.get(labeller, set()) | self._skipped.get(labeller, set())
+            open_ = self._n_open - sum(
+                1 for u in closed_to_them if len(self._judged[u]) < self.k
             )
             done = self._done.get(labeller, 0)
             return Progress(done=done, total=done + open_)
