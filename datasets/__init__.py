@@ -14,6 +14,10 @@ from datasets.schemas import (
 )
 
 __all__ = [
-    "SCHEMA_VERSIONS", "CandidateSet", "Dataset", "schema", "table_to_trajectories",
+    "SCHEMA_VERSIONS",
+    "CandidateSet",
+    "Dataset",
+    "schema",
+    "table_to_trajectories",
     "trajectories_to_table",
 ]

@@ -60,14 +60,18 @@ class GenerateReport:
     """Tasks that failed after their retries, with the error message."""
     wall_s: float = 0.0
     """Wall time of the whole call, Ray start included."""
+    ray_start_s: float = 0.0
+    """Of which starting or joining Ray (0 when Ray was not needed or already running)."""
 
     @property
     def ok(self) -> bool:
         return not self.failed
 
     def summary(self) -> str:
-        lines = [f"{self.out}: {len(self.done)} tasks built, {len(self.skipped)} already there, "
-                 f"{len(self.failed)} failed, {self.wall_s:.1f} s"]
+        lines = [
+            f"{self.out}: {len(self.done)} tasks built, {len(self.skipped)} already there, "
+            f"{len(self.failed)} failed, {self.wall_s:.1f} s"
+        ]
         lines += [f"  FAILED {t}: {msg}" for t, msg in sorted(self.failed.items())]
         return "\n".join(lines)
 
@@ -113,8 +117,9 @@ def build_task(
     from simulation.catalogue import get_task
 
     start = time.perf_counter()
-    if fail == "always" or (fail == "once" and marker_dir is not None
-                            and _first_attempt(Path(marker_dir), task_id)):
+    if fail == "always" or (
+        fail == "once" and marker_dir is not None and _first_attempt(Path(marker_dir), task_id)
+    ):
         raise RuntimeError(f"injected failure for task {task_id} ({FAIL_ENV})")
     task = get_task(task_id)
     trajs = list(_load(sampler)(task, n, derive_seed(seed, task_id)))
@@ -144,12 +149,18 @@ def build_task(
                 local = Path(tmp) / f"{k:03d}.webm"
                 info = renderer.render_video(traj, local)
                 out["videos"][rel] = local.read_bytes()
-                rows.append({
-                    "trajectory_id": traj.trajectory_id, "task_id": task_id, "video_path": rel,
-                    "width": int(_info(info, "width")), "height": int(_info(info, "height")),
-                    "fps": float(_info(info, "fps")), "frame_count": int(_info(info, "frame_count")),
-                    "codec": str(_info(info, "codec")),
-                })
+                rows.append(
+                    {
+                        "trajectory_id": traj.trajectory_id,
+                        "task_id": task_id,
+                        "video_path": rel,
+                        "width": int(_info(info, "width")),
+                        "height": int(_info(info, "height")),
+                        "fps": float(_info(info, "fps")),
+                        "frame_count": int(_info(info, "frame_count")),
+                        "codec": str(_info(info, "codec")),
+                    }
+                )
         close = getattr(renderer, "close", None)
         if callable(close):
             close()
@@ -199,9 +210,13 @@ def _store(ds: Any, result: dict[str, Any], render: bool) -> None:
     ds.write_table("trajectories", tid, result["trajectories"])
     ds.write_table("features", tid, result["features"])
     # Last: only now is the task done, so a crash anywhere above makes a re-run rebuild it.
-    ds.mark_task(tid, status="done", n_candidates=result["features"].num_rows,
-                 rendered=bool(render and result["renders"] is not None),
-                 seconds=round(float(result["seconds"]), 3))
+    ds.mark_task(
+        tid,
+        status="done",
+        n_candidates=result["features"].num_rows,
+        rendered=bool(render and result["renders"] is not None),
+        seconds=round(float(result["seconds"]), 3),
+    )
 
 
 @contextmanager
@@ -248,8 +263,13 @@ def start_ray(workers: int | None, ray_address: str | None) -> bool:
         # address="local": a new instance even when another Ray runs on this machine (with
         # address=None, Ray would join whichever local instance it finds).
         with _loopback_only():
-            ray.init(address="local", num_cpus=workers or os.cpu_count() or 1,
-                     include_dashboard=False, _node_ip_address="127.0.0.1", **common)
+            ray.init(
+                address="local",
+                num_cpus=workers or os.cpu_count() or 1,
+                include_dashboard=False,
+                _node_ip_address="127.0.0.1",
+                **common,
+            )
     return True
 
 
@@ -296,13 +316,18 @@ def generate(
     todo = [t for t in task_ids if t not in skipped]
     done: list[str] = []
     failed: dict[str, str] = {}
+    ray_start_s = 0.0
     if todo:
         import ray
 
+        t_ray = time.perf_counter()
         started = start_ray(workers, ray_address)
+        ray_start_s = time.perf_counter() - t_ray
         try:
             fail_hook = _parse_fail_hook(os.environ.get(FAIL_ENV))
-            remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=True)(build_task)
+            remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=True)(
+                build_task
+            )
             limit = workers if (workers and not started) else len(todo)
             queue = list(todo)
             pending: dict[Any, str] = {}
@@ -310,9 +335,18 @@ def generate(
             def submit() -> None:
                 while queue and len(pending) < limit:
                     tid = queue.pop(0)
-                    ref = remote.remote(tid, per_task, seed, render=render, width=width,
-                                        height=height, sampler=sampler, featurizer=featurizer,
-                                        fail=fail_hook.get(tid), marker_dir=str(ds.path))
+                    ref = remote.remote(
+                        tid,
+                        per_task,
+                        seed,
+                        render=render,
+                        width=width,
+                        height=height,
+                        sampler=sampler,
+                        featurizer=featurizer,
+                        fail=fail_hook.get(tid),
+                        marker_dir=str(ds.path),
+                    )
                     pending[ref] = tid
 
             bar = _progress_bar(len(todo), progress)
@@ -335,8 +369,14 @@ def generate(
             if started:
                 ray.shutdown()
     order = {t: i for i, t in enumerate(task_ids)}
-    return GenerateReport(out=ds.path, done=tuple(sorted(done, key=order.get)), skipped=skipped,
-                          failed=failed, wall_s=time.perf_counter() - t0)
+    return GenerateReport(
+        out=ds.path,
+        done=tuple(sorted(done, key=order.get)),
+        skipped=skipped,
+        failed=failed,
+        wall_s=time.perf_counter() - t0,
+        ray_start_s=ray_start_s,
+    )
 
 
 def _error_message(exc: BaseException) -> str:
@@ -351,8 +391,14 @@ def _error_message(exc: BaseException) -> str:
 def _progress_bar(total: int, enabled: bool):
     from tqdm import tqdm
 
-    return tqdm(total=total, desc="generate", unit="task", disable=not enabled, file=sys.stderr,
-                dynamic_ncols=True)
+    return tqdm(
+        total=total,
+        desc="generate",
+        unit="task",
+        disable=not enabled,
+        file=sys.stderr,
+        dynamic_ncols=True,
+    )
 
 
 __all__ = ["DEFAULT_PER_TASK", "FAIL_ENV", "GenerateReport", "build_task", "generate", "start_ray"]

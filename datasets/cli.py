@@ -17,17 +17,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("--out", required=True, help="dataset directory (created or resumed)")
-    p.add_argument("--tasks", default=None,
-                   help="'base' (default: the 16 tasks), 'all' (with variants) or ID,ID,...")
+    p.add_argument(
+        "--tasks",
+        default=None,
+        help="'base' (default: the 16 tasks), 'all' (with variants) or ID,ID,...",
+    )
     p.add_argument("--per-task", type=int, default=80, help="candidates per task (default 80)")
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument("--render", action="store_true", help="also render one video per candidate")
     p.add_argument("--width", type=int, default=320, help="video width (default 320)")
     p.add_argument("--height", type=int, default=240, help="video height (default 240)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="CPUs for a local Ray (default all); on a cluster, tasks in flight")
-    p.add_argument("--ray-address", default=None,
-                   help="join this Ray cluster (default: $RAY_ADDRESS, else start Ray locally)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="CPUs for a local Ray (default all); on a cluster, tasks in flight",
+    )
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        help="join this Ray cluster (default: $RAY_ADDRESS, else start Ray locally)",
+    )
     p.add_argument("--retries", type=int, default=2, help="retries of a failing task (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     # Alternative planner / feature implementations, as module:function.
@@ -45,15 +55,26 @@ def _generate(args: argparse.Namespace) -> int:
     if args.featurizer:
         extra["featurizer"] = args.featurizer
     report = build.generate(
-        args.out, tasks=args.tasks, per_task=args.per_task, seed=args.seed, render=args.render,
-        workers=args.workers, ray_address=args.ray_address, progress=not args.no_progress,
-        width=args.width, height=args.height, max_retries=args.retries, **extra,
+        args.out,
+        tasks=args.tasks,
+        per_task=args.per_task,
+        seed=args.seed,
+        render=args.render,
+        workers=args.workers,
+        ray_address=args.ray_address,
+        progress=not args.no_progress,
+        width=args.width,
+        height=args.height,
+        max_retries=args.retries,
+        **extra,
     )
     print(report.summary())
     if not report.ok:
-        print(f"coactive generate: {len(report.failed)} task(s) failed: "
-              f"{', '.join(sorted(report.failed))}; re-run the same command to retry them",
-              file=sys.stderr)
+        print(
+            f"coactive generate: {len(report.failed)} task(s) failed: "
+            f"{', '.join(sorted(report.failed))}; re-run the same command to retry them",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

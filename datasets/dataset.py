@@ -104,14 +104,17 @@ class Dataset:
         with _locked(path):
             mf = path / MANIFEST
             if not mf.is_file():
-                atomic_write_json(mf, {
-                    "format": FORMAT,
-                    "package_version": __version__,
-                    "schema_versions": dict(SCHEMA_VERSIONS),
-                    "generation": dict(generation) if generation else None,
-                    "created_at": _now(),
-                    "tasks": {},
-                })
+                atomic_write_json(
+                    mf,
+                    {
+                        "format": FORMAT,
+                        "package_version": __version__,
+                        "schema_versions": dict(SCHEMA_VERSIONS),
+                        "generation": dict(generation) if generation else None,
+                        "created_at": _now(),
+                        "tasks": {},
+                    },
+                )
         ds = cls(path)
         if generation:
             ds._claim_generation(dict(generation))
@@ -126,7 +129,9 @@ class Dataset:
 
     def _check_manifest(self, m: dict[str, Any]) -> None:
         if m.get("format") != FORMAT:
-            raise DatasetError(f"{self.path / MANIFEST}: format {m.get('format')!r}, expected {FORMAT!r}")
+            raise DatasetError(
+                f"{self.path / MANIFEST}: format {m.get('format')!r}, expected {FORMAT!r}"
+            )
         found = m.get("schema_versions") or {}
         for table, expected in SCHEMA_VERSIONS.items():
             if table == "rounds":
@@ -153,7 +158,9 @@ class Dataset:
                 return
             diff = {k: (old.get(k), v) for k, v in generation.items() if old.get(k) != v}
             if diff:
-                what = ", ".join(f"{k}={a!r} (this run: {b!r})" for k, (a, b) in sorted(diff.items()))
+                what = ", ".join(
+                    f"{k}={a!r} (this run: {b!r})" for k, (a, b) in sorted(diff.items())
+                )
                 raise DatasetError(
                     f"{self.path} was generated with {what}; mixing parameters would give an "
                     "inconsistent dataset: use the same parameters to resume, or another --out"
@@ -171,6 +178,7 @@ class Dataset:
 
     def mark_task(self, task_id: str, **info: Any) -> None:
         """Record ``info`` (for example ``status="done"``) for ``task_id`` in the manifest."""
+
         def mark(m: dict[str, Any]) -> None:
             m.setdefault("tasks", {})[task_id] = {**info, "updated_at": _now()}
 
@@ -180,7 +188,9 @@ class Dataset:
 
     def table_dir(self, table: str) -> Path:
         if table not in DATASET_TABLES:
-            raise DatasetError(f"unknown dataset table {table!r}; known: {', '.join(DATASET_TABLES)}")
+            raise DatasetError(
+                f"unknown dataset table {table!r}; known: {', '.join(DATASET_TABLES)}"
+            )
         return self.path / table
 
     def part_path(self, table: str, task_id: str) -> Path:
@@ -192,10 +202,14 @@ class Dataset:
     def write_table(self, table: str, task_id: str, data: pa.Table) -> Path:
         """Replace ``task_id``'s part of a per-task table with ``data`` atomically."""
         if table not in PER_TASK_TABLES:
-            raise DatasetError(f"{table!r} is not a per-task table; use append_labels/append_feedback")
+            raise DatasetError(
+                f"{table!r} is not a per-task table; use append_labels/append_feedback"
+            )
         ids = set(data.column("task_id").to_pylist())
         if ids - {task_id}:
-            raise DatasetError(f"{table} rows for task {task_id!r} name other tasks: {sorted(ids - {task_id})}")
+            raise DatasetError(
+                f"{table} rows for task {task_id!r} name other tasks: {sorted(ids - {task_id})}"
+            )
         return write_table(self.table_dir(table), task_id, data, table)
 
     def write_trajectories(self, task_id: str, trajectories: Sequence[Trajectory]) -> Path:
@@ -232,7 +246,9 @@ class Dataset:
     def read_table(self, table: str, task_ids: Iterable[str] | None = None, **kw: Any) -> pa.Table:
         """A whole table (per-task tables optionally limited to ``task_ids``)."""
         if table in PER_TASK_TABLES:
-            return read_table(self.table_dir(table), table, files=self._per_task(table, task_ids), **kw)
+            return read_table(
+                self.table_dir(table), table, files=self._per_task(table, task_ids), **kw
+            )
         out = read_table(self.table_dir(table), table, **kw)
         if task_ids is not None:
             out = out.filter(pc.is_in(out.column("task_id"), pa.array(list(task_ids), pa.string())))
@@ -251,39 +267,50 @@ class Dataset:
 
     def task_ids(self) -> list[str]:
         """Tasks with both trajectories and features, in catalogue order."""
-        have = [set(part_key(p.name) for p in part_files(self.table_dir(t)))
-                for t in ("trajectories", "features")]
+        have = [
+            set(part_key(p.name) for p in part_files(self.table_dir(t)))
+            for t in ("trajectories", "features")
+        ]
         return _task_order(have[0] & have[1])
 
     def has_variants(self) -> bool:
-        """Whether the dataset holds any generalisation variant (``~object``, ``~env``, ``~both``)."""
+        """Whether the dataset holds a generalisation variant (``~object``, ``~env``, ``~both``)."""
         return any("~" in t for t in self.task_ids())
 
     def candidate_set(self, task_id: str, with_trajectories: bool = False) -> CandidateSet:
         """The candidates of ``task_id`` with their features (and geometry, if asked)."""
         from simulation.catalogue import get_task
 
-        feats = read_part(self.part_path("features", task_id), "features") \
-            if self.has_part("features", task_id) else None
+        feats = (
+            read_part(self.part_path("features", task_id), "features")
+            if self.has_part("features", task_id)
+            else None
+        )
         if feats is None:
-            raise DatasetError(f"{self.path}: no features for task {task_id!r}; "
-                               f"tasks here: {', '.join(self.task_ids()) or 'none'}")
+            raise DatasetError(
+                f"{self.path}: no features for task {task_id!r}; "
+                f"tasks here: {', '.join(self.task_ids()) or 'none'}"
+            )
         ids, phi = table_to_phi(feats)
         trajs = None
         if with_trajectories:
             by_id = {t.trajectory_id: t for t in self.read_trajectories([task_id])}
             missing = [i for i in ids if i not in by_id]
             if missing:
-                raise DatasetError(f"{self.path}: task {task_id!r} has features but no trajectories "
-                                   f"for {missing[:5]}")
+                raise DatasetError(
+                    f"{self.path}: task {task_id!r} has features but no trajectories "
+                    f"for {missing[:5]}"
+                )
             trajs = tuple(by_id[i] for i in ids)
-        return CandidateSet(task=get_task(task_id), trajectory_ids=tuple(ids), phi=phi,
-                            trajectories=trajs)
+        return CandidateSet(
+            task=get_task(task_id), trajectory_ids=tuple(ids), phi=phi, trajectories=trajs
+        )
 
-    def candidate_sets(self, task_ids: Iterable[str] | None = None,
-                       with_trajectories: bool = False) -> Iterator[CandidateSet]:
+    def candidate_sets(
+        self, task_ids: Iterable[str] | None = None, with_trajectories: bool = False
+    ) -> Iterator[CandidateSet]:
         """:meth:`candidate_set` for each of ``task_ids`` (default every task), in order."""
-        for t in (self.task_ids() if task_ids is None else list(task_ids)):
+        for t in self.task_ids() if task_ids is None else list(task_ids):
             yield self.candidate_set(t, with_trajectories=with_trajectories)
 
     def resolve_media(self, relative: str) -> Path:

@@ -41,7 +41,7 @@ def part_key(filename: str) -> str:
     """The key a part file name was made from."""
     if not (filename.startswith(PART_PREFIX) and filename.endswith(PART_SUFFIX)):
         raise DatasetError(f"{filename!r} is not a part file name")
-    return unquote(filename[len(PART_PREFIX):-len(PART_SUFFIX)])
+    return unquote(filename[len(PART_PREFIX) : -len(PART_SUFFIX)])
 
 
 def part_files(directory: Path) -> list[Path]:
@@ -50,7 +50,8 @@ def part_files(directory: Path) -> list[Path]:
     if not directory.is_dir():
         return []
     return sorted(
-        p for p in directory.iterdir()
+        p
+        for p in directory.iterdir()
         if p.name.startswith(PART_PREFIX) and p.name.endswith(PART_SUFFIX) and p.is_file()
     )
 
@@ -156,7 +157,16 @@ def read_table(
 
 
 __all__ = [
-    "COMPRESSION", "PART_PREFIX", "PART_SUFFIX", "atomic_write_bytes", "atomic_write_json",
-    "part_files", "part_key", "part_name", "read_part", "read_table", "write_parquet_atomic",
+    "COMPRESSION",
+    "PART_PREFIX",
+    "PART_SUFFIX",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "part_files",
+    "part_key",
+    "part_name",
+    "read_part",
+    "read_table",
+    "write_parquet_atomic",
     "write_table",
 ]

@@ -94,7 +94,9 @@ _FIELDS: dict[str, list[pa.Field]] = {
         pa.field("labeller", pa.string(), nullable=False),
         pa.field("source", pa.string(), nullable=False),  # human | simulated
         pa.field("kind", pa.string(), nullable=False),  # rerank | pairwise | zerog | alpha
-        pa.field("shown_id", pa.string(), nullable=False),  # the trajectory shown (top of the ranking)
+        pa.field(
+            "shown_id", pa.string(), nullable=False
+        ),  # the trajectory shown (top of the ranking)
         pa.field("feedback_id", pa.string(), nullable=False),  # the one the user gave back
         pa.field("other_id", pa.string(), nullable=True),  # pairwise: the second trajectory
         pa.field("preference", pa.string(), nullable=True),  # pairwise: better | worse | equal
@@ -191,7 +193,8 @@ def conform(table: pa.Table, name: str) -> pa.Table:
                 col = col.cast(f.type)
             except (pa.ArrowInvalid, pa.ArrowNotImplementedError) as exc:
                 raise DatasetError(
-                    f"table {name!r}, column {f.name!r}: expected {f.type}, found {col.type} ({exc})"
+                    f"table {name!r}, column {f.name!r}: expected {f.type}, "
+                    f"found {col.type} ({exc})"
                 ) from None
         if not f.nullable and col.null_count:
             raise DatasetError(f"table {name!r}, column {f.name!r}: {col.null_count} nulls")
@@ -211,8 +214,9 @@ def check_values(table: pa.Table, name: str) -> None:
             ok = pc.or_kleene(ok, pc.is_null(values))
         bad = pc.filter(values, pc.invert(pc.fill_null(ok, False)))
         if len(bad):
-            raise DatasetError(f"table {name!r}, column {col!r}: {bad[0].as_py()!r} is not one "
-                               f"of {list(allowed)}")
+            raise DatasetError(
+                f"table {name!r}, column {col!r}: {bad[0].as_py()!r} is not one of {list(allowed)}"
+            )
 
     def unique(col: str) -> None:
         values = table.column(col)
@@ -241,8 +245,11 @@ def _nested(arrays: Sequence[np.ndarray], width: int | None) -> pa.Array:
     lengths = np.fromiter((a.shape[0] for a in arrays), dtype=np.int64, count=len(arrays))
     offsets = np.zeros(len(arrays) + 1, dtype=np.int32)
     np.cumsum(lengths, out=offsets[1:])
-    flat = np.concatenate([np.asarray(a, dtype=np.float64).reshape(-1) for a in arrays]) if arrays \
+    flat = (
+        np.concatenate([np.asarray(a, dtype=np.float64).reshape(-1) for a in arrays])
+        if arrays
         else np.zeros(0)
+    )
     values: pa.Array = pa.array(flat, type=pa.float64())
     if width is not None:
         values = pa.FixedSizeListArray.from_arrays(values, width)
@@ -278,8 +285,9 @@ def trajectories_to_table(trajectories: Sequence[Trajectory]) -> pa.Table:
         "planner": pa.array([t.planner for t in trajs], pa.string()),
         "seed": pa.array([int(t.seed) for t in trajs], pa.int64()),
         "family": pa.array([t.family for t in trajs], pa.string()),
-        "meta": pa.array([json.dumps(t.meta, sort_keys=True, default=_json_default) for t in trajs],
-                         pa.string()),
+        "meta": pa.array(
+            [json.dumps(t.meta, sort_keys=True, default=_json_default) for t in trajs], pa.string()
+        ),
     }
     return conform(pa.table(cols), "trajectories")
 
@@ -299,13 +307,22 @@ def table_to_trajectories(table: pa.Table) -> list[Trajectory]:
     wps = _unnest(table.column("waypoints"), 7)
     times = _unnest(table.column("times"), None)
     poses = _unnest(table.column("item_poses"), 7)
-    py = {c: table.column(c).to_pylist()
-          for c in ("task_id", "trajectory_id", "arm", "planner", "seed", "family", "meta")}
+    py = {
+        c: table.column(c).to_pylist()
+        for c in ("task_id", "trajectory_id", "arm", "planner", "seed", "family", "meta")
+    }
     return [
         Trajectory(
-            trajectory_id=py["trajectory_id"][i], task_id=py["task_id"][i], arm=py["arm"][i],
-            waypoints=wps[i], times=times[i], item_poses=poses[i], planner=py["planner"][i],
-            seed=int(py["seed"][i]), family=py["family"][i], meta=json.loads(py["meta"][i]),
+            trajectory_id=py["trajectory_id"][i],
+            task_id=py["task_id"][i],
+            arm=py["arm"][i],
+            waypoints=wps[i],
+            times=times[i],
+            item_poses=poses[i],
+            planner=py["planner"][i],
+            seed=int(py["seed"][i]),
+            family=py["family"][i],
+            meta=json.loads(py["meta"][i]),
         )
         for i in range(table.num_rows)
     ]
@@ -317,7 +334,9 @@ def features_to_table(task_id: str, trajectory_ids: Sequence[str], phi: np.ndarr
     phi = np.ascontiguousarray(phi, dtype=np.float64)
     ids = list(trajectory_ids)
     if phi.shape != (len(ids), PHI_DIM):
-        raise DatasetError(f"phi must be ({len(ids)}, {PHI_DIM}) for {len(ids)} ids, got {phi.shape}")
+        raise DatasetError(
+            f"phi must be ({len(ids)}, {PHI_DIM}) for {len(ids)} ids, got {phi.shape}"
+        )
     if not np.all(np.isfinite(phi)):
         bad = [ids[i] for i in np.flatnonzero(~np.all(np.isfinite(phi), axis=1))]
         raise DatasetError(f"features of {bad[:5]} hold NaN or inf")
@@ -325,15 +344,22 @@ def features_to_table(task_id: str, trajectory_ids: Sequence[str], phi: np.ndarr
         raise DatasetError("duplicate trajectory ids in features")
     po = pa.FixedSizeListArray.from_arrays(pa.array(phi[:, :PHI_O_DIM].reshape(-1)), PHI_O_DIM)
     pe = pa.FixedSizeListArray.from_arrays(pa.array(phi[:, PHI_O_DIM:].reshape(-1)), PHI_E_DIM)
-    return conform(pa.table({
-        "trajectory_id": pa.array(ids, pa.string()),
-        "task_id": pa.array([task_id] * len(ids), pa.string()),
-        "phi_o": po, "phi_e": pe,
-    }), "features")
+    return conform(
+        pa.table(
+            {
+                "trajectory_id": pa.array(ids, pa.string()),
+                "task_id": pa.array([task_id] * len(ids), pa.string()),
+                "phi_o": po,
+                "phi_e": pe,
+            }
+        ),
+        "features",
+    )
 
 
 def table_to_phi(table: pa.Table) -> tuple[list[str], np.ndarray]:
     """(trajectory ids, (n, 219) phi) of a ``features`` table, in row order."""
+
     def dense(name: str, width: int) -> np.ndarray:
         arr = table.column(name).combine_chunks()
         return arr.flatten().to_numpy(zero_copy_only=False).reshape(-1, width)
@@ -343,7 +369,19 @@ def table_to_phi(table: pa.Table) -> tuple[list[str], np.ndarray]:
 
 
 __all__ = [
-    "DATASET_TABLES", "FEEDBACK_KINDS", "LABEL_SOURCES", "PREFERENCES", "SCHEMA_KEY",
-    "SCHEMA_VERSIONS", "VERSION_KEY", "check_schema", "check_values", "conform", "features_to_table", "schema",
-    "table_to_phi", "table_to_trajectories", "trajectories_to_table",
+    "DATASET_TABLES",
+    "FEEDBACK_KINDS",
+    "LABEL_SOURCES",
+    "PREFERENCES",
+    "SCHEMA_KEY",
+    "SCHEMA_VERSIONS",
+    "VERSION_KEY",
+    "check_schema",
+    "check_values",
+    "conform",
+    "features_to_table",
+    "schema",
+    "table_to_phi",
+    "table_to_trajectories",
+    "trajectories_to_table",
 ]

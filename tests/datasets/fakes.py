@@ -18,8 +18,9 @@ from simulation.tasks import Task
 from simulation.trajectory import Trajectory
 
 
-def make_trajectory(rng: np.random.Generator, task_id: str, index: int, n: int | None = None,
-                    seed: int = 0) -> Trajectory:
+def make_trajectory(
+    rng: np.random.Generator, task_id: str, index: int, n: int | None = None, seed: int = 0
+) -> Trajectory:
     n = int(n if n is not None else rng.integers(5, 30))
     times = np.cumsum(np.r_[0.0, rng.uniform(0.05, 0.2, n - 1)])
     wp = np.cumsum(rng.normal(0, 0.05, (n, 7)), axis=0)
@@ -27,9 +28,15 @@ def make_trajectory(rng: np.random.Generator, task_id: str, index: int, n: int |
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     return Trajectory(
-        trajectory_id=f"{task_id}/{index}", task_id=task_id, arm="left", waypoints=wp,
-        times=times, item_poses=np.hstack([pos, q]),
-        planner=("RRT", "RRTConnect")[index % 2], seed=seed, family=f"fam{index % 3}",
+        trajectory_id=f"{task_id}/{index}",
+        task_id=task_id,
+        arm="left",
+        waypoints=wp,
+        times=times,
+        item_poses=np.hstack([pos, q]),
+        planner=("RRT", "RRTConnect")[index % 2],
+        seed=seed,
+        family=f"fam{index % 3}",
         meta={"plan_s": float(rng.uniform()), "checks": int(rng.integers(100)), "tags": ["a", "b"]},
     )
 
@@ -51,7 +58,9 @@ def featurize(task: Task, trajectories) -> FakeFeatureSet:
     for t in trajectories:
         v = np.resize(np.r_[t.waypoints.mean(0), t.item_poses.std(0), t.times[-1]], PHI_DIM)
         rows.append(v)
-    return FakeFeatureSet(task.task_id, tuple(t.trajectory_id for t in trajectories), np.array(rows))
+    return FakeFeatureSet(
+        task.task_id, tuple(t.trajectory_id for t in trajectories), np.array(rows)
+    )
 
 
 def slow_sample_candidates(task: Task, n: int, seed: int) -> list[Trajectory]:

@@ -37,8 +37,9 @@ pytestmark = [pytest.mark.ray, pytest.mark.sim]
 
 def _without_timings(meta: str) -> str:
     # wall-clock measurements (planning time) are diagnostics that differ run to run
-    return json.dumps({k: v for k, v in json.loads(meta).items() if not k.endswith("time_s")},
-                      sort_keys=True)
+    return json.dumps(
+        {k: v for k, v in json.loads(meta).items() if not k.endswith("time_s")}, sort_keys=True
+    )
 
 
 def content(path: Path) -> dict[str, pa.Table]:
@@ -59,8 +60,11 @@ def assert_same(a: Path, b: Path) -> None:
     for table in ca:
         assert ca[table].num_rows == len(TASKS) * N
         if not ca[table].equals(cb[table]):
-            diff = [c for c in ca[table].column_names
-                    if not ca[table].column(c).equals(cb[table].column(c))]
+            diff = [
+                c
+                for c in ca[table].column_names
+                if not ca[table].column(c).equals(cb[table].column(c))
+            ]
             pytest.fail(f"{table} differs between {a} and {b} in columns {diff}")
 
 
@@ -144,10 +148,24 @@ def test_cli_exit_code_and_summary_on_failure(local_ray, tmp_path, monkeypatch, 
     from coactive.cli import main
 
     monkeypatch.setenv(FAIL_ENV, "m01-cereal:always")
-    rc = main(["generate", "--out", str(tmp_path / "c"), "--tasks", "m01-cereal,e01-eggs",
-               "--per-task", "2", "--retries", "0", "--no-progress",
-               "--sampler", "tests.datasets.fakes:sample_candidates",
-               "--featurizer", "tests.datasets.fakes:featurize"])
+    rc = main(
+        [
+            "generate",
+            "--out",
+            str(tmp_path / "c"),
+            "--tasks",
+            "m01-cereal,e01-eggs",
+            "--per-task",
+            "2",
+            "--retries",
+            "0",
+            "--no-progress",
+            "--sampler",
+            "tests.datasets.fakes:sample_candidates",
+            "--featurizer",
+            "tests.datasets.fakes:featurize",
+        ]
+    )
     out, err = capsys.readouterr()
     assert rc == 1
     assert "FAILED m01-cereal" in out and "1 tasks built" in out
@@ -156,19 +174,39 @@ def test_cli_exit_code_and_summary_on_failure(local_ray, tmp_path, monkeypatch, 
 
 def test_killed_run_resumes_to_the_same_dataset(reference, tmp_path):
     out = tmp_path / "killed"
-    cmd = [COACTIVE_BIN, "generate", "--out", str(out), "--tasks", ",".join(TASKS),
-           "--per-task", str(N), "--seed", "7", "--workers", "1", "--no-progress",
-           "--sampler", SLOW_SAMPLER, "--featurizer", FEATURIZER]
+    cmd = [
+        COACTIVE_BIN,
+        "generate",
+        "--out",
+        str(out),
+        "--tasks",
+        ",".join(TASKS),
+        "--per-task",
+        str(N),
+        "--seed",
+        "7",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--sampler",
+        SLOW_SAMPLER,
+        "--featurizer",
+        FEATURIZER,
+    ]
     # its own session, so the kill takes Ray's processes with it
-    proc = subprocess.Popen(cmd, cwd=REPO, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        cmd, cwd=REPO, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     try:
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline:
             mf = out / "dataset.json"
             if mf.exists():
-                done = [t for t, e in json.loads(mf.read_text()).get("tasks", {}).items()
-                        if e.get("status") == "done"]
+                done = [
+                    t
+                    for t, e in json.loads(mf.read_text()).get("tasks", {}).items()
+                    if e.get("status") == "done"
+                ]
                 if done:
                     break
             if proc.poll() is not None:
@@ -227,13 +265,24 @@ def cluster():
     sessions = []
     try:
         for args in (
-            ["--head", f"--port={port}", "--include-dashboard=false",
-             f"--ray-client-server-port={client}", f"--dashboard-agent-listen-port={agent1}"],
+            [
+                "--head",
+                f"--port={port}",
+                "--include-dashboard=false",
+                f"--ray-client-server-port={client}",
+                f"--dashboard-agent-listen-port={agent1}",
+            ],
             [f"--address=127.0.0.1:{port}", f"--dashboard-agent-listen-port={agent2}"],
         ):
-            p = subprocess.Popen([RAY_BIN, "start", *args, *common], env=env, cwd=REPO,
-                                 start_new_session=True, stdout=subprocess.PIPE,
-                                 stderr=subprocess.STDOUT, text=True)
+            p = subprocess.Popen(
+                [RAY_BIN, "start", *args, *common],
+                env=env,
+                cwd=REPO,
+                start_new_session=True,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
             sessions.append(p.pid)
             log = p.communicate(timeout=180)[0]
             assert p.returncode == 0, log[-3000:]
@@ -246,16 +295,44 @@ def cluster():
 def test_cluster_run_gives_the_local_dataset(reference, cluster, tmp_path):
     address, env = cluster
     out = tmp_path / "cluster"
-    probe = ("import ray; ray.init(address=%r, log_to_driver=False); "
-             "print(len([n for n in ray.nodes() if n['Alive']]))" % address)
-    nodes = subprocess.run([sys.executable, "-c", probe], env=env, cwd=REPO, capture_output=True,
-                           text=True, timeout=120)
+    probe = (
+        f"import ray; ray.init(address={address!r}, log_to_driver=False); "
+        "print(len([n for n in ray.nodes() if n['Alive']]))"
+    )
+    nodes = subprocess.run(
+        [sys.executable, "-c", probe],
+        env=env,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert nodes.stdout.strip().splitlines()[-1] == "2", nodes.stderr[-2000:]
     proc = subprocess.run(
-        [COACTIVE_BIN, "generate", "--out", str(out), "--tasks", ",".join(TASKS),
-         "--per-task", str(N), "--seed", "7", "--ray-address", address, "--no-progress",
-         "--sampler", SAMPLER, "--featurizer", FEATURIZER],
-        env=env, cwd=REPO, capture_output=True, text=True, timeout=300,
+        [
+            COACTIVE_BIN,
+            "generate",
+            "--out",
+            str(out),
+            "--tasks",
+            ",".join(TASKS),
+            "--per-task",
+            str(N),
+            "--seed",
+            "7",
+            "--ray-address",
+            address,
+            "--no-progress",
+            "--sampler",
+            SAMPLER,
+            "--featurizer",
+            FEATURIZER,
+        ],
+        env=env,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert_same(reference, out)

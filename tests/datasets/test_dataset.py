@@ -22,20 +22,35 @@ TASKS = ("m01-cereal", "e01-eggs~object")
 
 
 def _label(i, traj="m01-cereal/0", source="human", rating=4):
-    return dict(label_id=f"L{i}", trajectory_id=traj, task_id=traj.split("/")[0],
-                labeller=f"ann{i % 3}", source=source, rating=rating,
-                created_at=dt.datetime(2026, 1, 1, tzinfo=dt.UTC) + dt.timedelta(seconds=i),
-                persona="expert" if source == "simulated" else None,
-                seed=i if source == "simulated" else None)
+    return dict(
+        label_id=f"L{i}",
+        trajectory_id=traj,
+        task_id=traj.split("/")[0],
+        labeller=f"ann{i % 3}",
+        source=source,
+        rating=rating,
+        created_at=dt.datetime(2026, 1, 1, tzinfo=dt.UTC) + dt.timedelta(seconds=i),
+        persona="expert" if source == "simulated" else None,
+        seed=i if source == "simulated" else None,
+    )
 
 
 def _event(i):
-    return dict(event_id=f"E{i}", task_id="m01-cereal", labeller="ann", source="human",
-                kind="rerank" if i % 2 else "pairwise", shown_id="m01-cereal/0",
-                feedback_id="m01-cereal/2", other_id=None if i % 2 else "m01-cereal/1",
-                preference=None if i % 2 else "better",
-                created_at=dt.datetime(2026, 1, 2, tzinfo=dt.UTC), alpha_achieved=0.5, xi=0.1,
-                meta=None)
+    return dict(
+        event_id=f"E{i}",
+        task_id="m01-cereal",
+        labeller="ann",
+        source="human",
+        kind="rerank" if i % 2 else "pairwise",
+        shown_id="m01-cereal/0",
+        feedback_id="m01-cereal/2",
+        other_id=None if i % 2 else "m01-cereal/1",
+        preference=None if i % 2 else "better",
+        created_at=dt.datetime(2026, 1, 2, tzinfo=dt.UTC),
+        alpha_achieved=0.5,
+        xi=0.1,
+        meta=None,
+    )
 
 
 @pytest.fixture
@@ -45,10 +60,22 @@ def filled(tmp_path, rng):
         trajs = [make_trajectory(rng, tid, i) for i in range(4)]
         ds.write_trajectories(tid, trajs)
         ds.write_features(tid, [t.trajectory_id for t in trajs], rng.normal(size=(4, PHI_DIM)))
-        ds.write_renders(tid, [dict(trajectory_id=t.trajectory_id, task_id=tid,
-                                    video_path=f"videos/{tid}/{i:03d}.webm", width=320,
-                                    height=240, fps=15.0, frame_count=30, codec="vp9")
-                               for i, t in enumerate(trajs)])
+        ds.write_renders(
+            tid,
+            [
+                dict(
+                    trajectory_id=t.trajectory_id,
+                    task_id=tid,
+                    video_path=f"videos/{tid}/{i:03d}.webm",
+                    width=320,
+                    height=240,
+                    fps=15.0,
+                    frame_count=30,
+                    codec="vp9",
+                )
+                for i, t in enumerate(trajs)
+            ],
+        )
     ds.append_labels([_label(i) for i in range(3)])
     ds.append_labels([_label(i, source="simulated", rating=2) for i in range(3, 5)])
     ds.append_feedback([_event(i) for i in range(2)])
@@ -93,8 +120,9 @@ def test_every_reader_reads_each_table_dir_as_is(filled, table):
     n = con.execute(f"select count(*) from read_parquet('{d}/*.parquet')").fetchone()[0]
     assert n == expected
     if table == "labels":
-        got = con.execute(f"select max(rating), min(created_at) from read_parquet('{d}/*.parquet')"
-                          ).fetchone()
+        got = con.execute(
+            f"select max(rating), min(created_at) from read_parquet('{d}/*.parquet')"
+        ).fetchone()
         assert got[0] == 4
 
 
@@ -109,6 +137,7 @@ def test_labels_append_dedupe_and_compaction(filled):
     # a crash between writing the merged file and removing the merged ones only duplicates
     filled.append_labels([_label(9)])
     import shutil
+
     shutil.copy(out, out.with_name("part-00000000000000000000-dup.parquet"))
     assert pads.dataset(filled.path / "labels").count_rows() == 11
     assert filled.read_labels().num_rows == 6

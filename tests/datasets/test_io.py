@@ -68,6 +68,7 @@ def test_killed_writer_leaves_old_data(tmp_path, rng):
     assert any(n.startswith(".") for n in os.listdir(tmp_path))
     assert io.read_table(tmp_path, "trajectories").equals(old)
     import pyarrow.dataset as pads
+
     assert pads.dataset(tmp_path).to_table().num_rows == 3
 
 
@@ -91,6 +92,7 @@ def test_atomic_json(tmp_path):
     assert (tmp_path / "m.json").read_text().strip().startswith("{")
     assert os.listdir(tmp_path) == ["m.json"]
     import json
+
     assert json.loads((tmp_path / "m.json").read_text()) == {"a": 2}
 
 
@@ -99,7 +101,11 @@ def test_read_table_filter_and_columns(tmp_path, rng):
 
     io.write_table(tmp_path, "a", _table(rng, 3, "m01-cereal"), "trajectories")
     io.write_table(tmp_path, "b", _table(rng, 2, "e01-eggs"), "trajectories")
-    t = io.read_table(tmp_path, "trajectories", columns=["trajectory_id"],
-                      filter=pads.field("task_id") == "e01-eggs")
+    t = io.read_table(
+        tmp_path,
+        "trajectories",
+        columns=["trajectory_id"],
+        filter=pads.field("task_id") == "e01-eggs",
+    )
     assert t.column("trajectory_id").to_pylist() == ["e01-eggs/0", "e01-eggs/1"]
     assert isinstance(t, pa.Table)

@@ -46,6 +46,7 @@ def test_features_round_trip_and_layout(rng):
     assert got_ids == ids
     np.testing.assert_array_equal(got, phi)
     import json
+
     layout = json.loads(table.schema.metadata[b"coactive.feature_groups"])
     assert {k: slice(*v) for k, v in layout.items()} == FEATURE_GROUPS
 
@@ -83,8 +84,17 @@ def test_check_values_for_labels_and_feedback():
     import datetime as dt
 
     now = dt.datetime.now(dt.UTC)
-    row = dict(label_id="a", trajectory_id="t/0", task_id="t", labeller="x", source="human",
-               rating=3, created_at=now, persona=None, seed=None)
+    row = dict(
+        label_id="a",
+        trajectory_id="t/0",
+        task_id="t",
+        labeller="x",
+        source="human",
+        rating=3,
+        created_at=now,
+        persona=None,
+        seed=None,
+    )
     ok = schemas.conform(pa.Table.from_pylist([row]), "labels")
     schemas.check_values(ok, "labels")
     for bad, match in (({"rating": 6}, "1-5"), ({"source": "robot"}, "robot")):
@@ -94,9 +104,21 @@ def test_check_values_for_labels_and_feedback():
     dup = schemas.conform(pa.Table.from_pylist([row, row]), "labels")
     with pytest.raises(DatasetError, match="duplicate"):
         schemas.check_values(dup, "labels")
-    ev = dict(event_id="e", task_id="t", labeller="x", source="simulated", kind="pairwise",
-              shown_id="t/0", feedback_id="t/1", other_id="t/1", preference="sideways",
-              created_at=now, alpha_achieved=None, xi=None, meta=None)
+    ev = dict(
+        event_id="e",
+        task_id="t",
+        labeller="x",
+        source="simulated",
+        kind="pairwise",
+        shown_id="t/0",
+        feedback_id="t/1",
+        other_id="t/1",
+        preference="sideways",
+        created_at=now,
+        alpha_achieved=None,
+        xi=None,
+        meta=None,
+    )
     t = schemas.conform(pa.Table.from_pylist([ev]), "feedback")
     with pytest.raises(DatasetError, match="sideways"):
         schemas.check_values(t, "feedback")
@@ -104,7 +126,18 @@ def test_check_values_for_labels_and_feedback():
 
 def test_rounds_schema_declared():
     s = schemas.schema("rounds")
-    for col in ("study", "algorithm", "round", "regret", "avg_regret", "ndcg1", "ndcg3",
-                "alpha_achieved", "xi", "bound", "seed"):
+    for col in (
+        "study",
+        "algorithm",
+        "round",
+        "regret",
+        "avg_regret",
+        "ndcg1",
+        "ndcg3",
+        "alpha_achieved",
+        "xi",
+        "bound",
+        "seed",
+    ):
         assert col in s.names
     assert s.field("round").type == pa.int32() and s.field("seed").type == pa.int64()
