@@ -13,9 +13,9 @@ the trajectory does not move sit at :func:`simulation.robot.rest_pose` (the othe
 head straight, fingers open), so the picture shows the world the planner checked.
 
 The camera (:data:`DEFAULT_CAMERA`) stands in front of the robot and to its left, beyond the
-counter's left end and above head height, at (1.4, 1.7, 1.4), looking down at
-(0.5, 0.1, -0.05): a point between the item's start (y ~ +0.45) and goal (y ~ -0.10) just above
-the counter top (z = -0.15). Its vertical field of view is 50 degrees. From there the carrying
+counter's left end and above head height, at (1.4, 1.7, 1.3), looking down at
+(0.45, 0.1, 0.0): a point between the item's start (y ~ +0.45) and goal (y ~ -0.10), 15 cm
+above the counter top (z = -0.15). Its vertical field of view is 42 degrees. From there the carrying
 (left) arm, the item's whole path, the objects on the counter and a person standing across it
 (x ~ 1.35) are all in view; being high, the camera looks over the person rather than through
 them. The robot's right (-y) is on the picture's left.
@@ -112,7 +112,9 @@ class CameraSpec:
         return m
 
 
-DEFAULT_CAMERA = CameraSpec(position=(1.4, 1.7, 1.4), look_at=(0.5, 0.1, -0.05))
+DEFAULT_CAMERA = CameraSpec(
+    position=(1.4, 1.7, 1.3), look_at=(0.45, 0.1, 0.0), fovy=math.radians(42.0)
+)
 
 
 @dataclass(frozen=True)
