@@ -412,6 +412,7 @@ def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = 
     t0 = trace[trace["seed"] == first_seed]
     t0 = t0[(t0["alpha"] == t0["alpha"].max()) & (t0["noise"] == t0["noise"].min())]
     logged_scenes: set[str] = set()
+    several_personas = t0["persona"].nunique() > 1
     cells = list(t0.groupby(["algorithm", "task_id", "persona"], dropna=False))[:MAX_PROPOSAL_CELLS]
     for (alg, task_id, persona), g in cells:
         cs = sets.get(task_id)
@@ -420,7 +421,8 @@ def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = 
         if task_id not in logged_scenes:
             log_scene(stream, cs.task, entity("tasks", task_id, "scene"))
             logged_scenes.add(task_id)
-        base = entity("tasks", task_id, "proposals", alg, *([persona] if persona else []))
+        base = entity("tasks", task_id, "proposals", alg,
+                      *([persona] if persona and several_personas else []))
         for _, row in g.iterrows():
             stream.set_time("round", sequence=int(row["round"]))
             traj = cs.trajectories[cs.index_of(row["top_trajectory_id"])]

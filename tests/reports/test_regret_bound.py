@@ -1,0 +1,95 @@
+"""The regret-bound preset, reduced, with fixed seeds: the theorem holds at every T, the rate
+is at least the bound's, less informative feedback costs regret; and TPP beats Geometric on
+the default dataset (slow)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reports.report import build_report, loglog_slope
+from reports.study import load_config, read_cells, read_rounds, run_study
+
+REDUCED = dict(algorithms=("tpp",), alphas=(0.25, 1.0), noises=(0.0, 0.2), rounds=120, seeds=3,
+               workers=-1, record=False, seed=11)
+
+
+@pytest.fixture(scope="module")
+def bound_run(tiny_dataset, tmp_path_factory):
+    run = tmp_path_factory.mktemp("runs") / "bound"
+    run_study(load_config("regret-bound", overrides=REDUCED), tiny_dataset, run)
+    return run
+
+
+def test_tpp_regret_below_the_bound_at_every_T(bound_run):
+    """A theorem for any feedback sequence given the achieved slacks: a violation is a bug."""
+    df = read_rounds(bound_run)
+    assert len(df) == 2 * 2 * 3 * 3 * 120
+    assert df["bound"].notna().all() and df["xi"].notna().all()
+    assert (df["avg_regret"] <= df["bound"] + 1e-12).all()
+    # the bound is recomputed here from its parts: R, ||w*||, alpha and the xi so far
+    cells = read_cells(bound_run).set_index(["alpha", "noise", "task_id", "seed"])
+    for key, g in df.groupby(["alpha", "noise", "task_id", "seed"]):
+        c = cells.loc[key]
+        T = g["round"].to_numpy()
+        expect = np.cumsum(g["xi"]) / (key[0] * T) + 2 * c["R"] * c["norm_w"] / (key[0] * np.sqrt(T))
+        np.testing.assert_allclose(g["bound"], expect, rtol=1e-9)
+
+
+def test_noiseless_alpha_one_slope_at_most_minus_0_3(bound_run):
+    df = read_rounds(bound_run)
+    sub = df[(df["alpha"] == 1.0) & (df["noise"] == 0.0)]
+    curve = sub.groupby("round")["avg_regret"].mean()
+    assert loglog_slope(curve.index.to_numpy(), curve.to_numpy()) <= -0.3
+
+
+def test_less_informative_feedback_costs_more_regret(bound_run):
+    df = read_rounds(bound_run)
+    last = df[(df["round"] == 120) & (df["noise"] == 0.0)]
+    by_alpha = last.groupby("alpha")["avg_regret"].mean()
+    assert by_alpha[0.25] > by_alpha[1.0]
+    # the achieved alpha is what was asked for, or more (least-improvement feedback)
+    fb = df[df["noise"] == 0.0]
+    assert (fb["alpha_achieved"] >= fb["alpha"] - 1e-9).all()
+
+
+def test_regret_verdicts_match_the_numbers(bound_run):
+    rep = build_report(bound_run)
+    df = read_rounds(bound_run)
+    by = {v.claim: v for v in rep.verdicts}
+    below = by["TPP's average regret below the bound at every T (every cell)"]
+    assert below.held == bool((df["avg_regret"] <= df["bound"] * (1 + 1e-9) + 1e-12).all())
+    for alpha in (0.25, 1.0):
+        v = by[f"TPP's log-log slope of average regret vs T (alpha {alpha:g}, noise 0) at least "
+               "as steep as the bound's -0.5"]
+        sub = df[(df["alpha"] == alpha) & (df["noise"] == 0.0)]
+        c = sub.groupby("round")["avg_regret"].mean()
+        slope = loglog_slope(c.index.to_numpy(), c.to_numpy())
+        assert v.values["slope"] == pytest.approx(slope)
+        assert v.held == (slope <= -0.5)
+        assert f"TPP slope {slope:.2f}" in v.evidence
+    v = by["Final average regret grows as alpha shrinks (noise 0)"]
+    last = df[(df["round"] == 120) & (df["noise"] == 0.0)].groupby("alpha")["avg_regret"].mean()
+    assert v.held == bool(last[0.25] > last[1.0])
+    assert (bound_run / "figures" / "regret_loglog.png").stat().st_size > 1000
+    assert "regret_loglog.png" in rep.markdown.read_text()
+
+
+@pytest.mark.slow
+@pytest.mark.sim
+def test_tpp_beats_geometric_on_the_default_dataset(tmp_path):
+    """The default dataset (`coactive generate` on the planner), reduced for CI: three tasks,
+    one per activity type, 20 candidates each; the simulated expert with re-rank feedback."""
+    pytest.importorskip("simulation.planner")
+    from datasets.build import generate
+
+    ds = tmp_path / "ds"
+    rep = generate(ds, tasks="m01-cereal,e01-eggs,h01-knife", per_task=20, seed=0, workers=2,
+                   progress=False)
+    assert not rep.failed, rep.failed
+    cfg = load_config("table1", overrides=dict(algorithms=("tpp", "geometric"), seeds=3,
+                                               workers=-1, record=False))
+    run_study(cfg, ds, tmp_path / "run")
+    df = read_rounds(tmp_path / "run")
+    per_seed = df.groupby(["algorithm", "seed"])["ndcg1"].mean().unstack("algorithm")
+    assert per_seed["tpp"].mean() > per_seed["geometric"].mean()
