@@ -336,3 +336,32 @@ def test_cluster_run_gives_the_local_dataset(reference, cluster, tmp_path):
     )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     assert_same(reference, out)
+
+
+@pytest.mark.render
+def test_render_adds_videos_to_an_existing_dataset(local_ray, tmp_path):
+    import av
+
+    out = tmp_path / "r"
+    kw = dict(tasks=["m01-cereal"], per_task=2, seed=7, progress=False, width=160, height=120)
+    plain = generate(out, **kw)
+    assert plain.ok and not (out / "videos").exists()
+    # asking for renders rebuilds the task with them (same seed: same trajectories)
+    before = content(out)["trajectories"]
+    rendered = generate(out, **kw, render=True)
+    assert rendered.done == ("m01-cereal",), rendered.summary()
+    ds = Dataset(out)
+    assert content(out)["trajectories"].equals(before)
+    renders = ds.read_renders().to_pylist()
+    ids = ds.candidate_set("m01-cereal").trajectory_ids
+    assert [r["trajectory_id"] for r in renders] == list(ids)
+    for r in renders:
+        path = ds.resolve_media(r["video_path"])
+        assert path.is_file() and r["video_path"].startswith("videos/m01-cereal/")
+        with av.open(str(path)) as f:
+            stream = f.streams.video[0]
+            frames = sum(1 for _ in f.decode(stream))
+            assert (stream.width, stream.height) == (r["width"], r["height"]) == (160, 120)
+        assert frames == r["frame_count"] > 1
+    assert ds.task_status()["m01-cereal"]["rendered"] is True
+    assert generate(out, **kw, render=True).skipped == ("m01-cereal",)
