@@ -28,7 +28,8 @@ TPP_GROUPS: tuple[str, ...] = (
 TABLE1_ALGORITHMS: tuple[str, ...] = ("geometric", "manual", *TPP_GROUPS, "tpp", "mmp-online")
 """The rows of the paper's Table 1, in its order."""
 
-USER_STUDY_PERSONAS: tuple[str, ...] = ("cautious", "efficient", "smooth", "safety-first", "upright")
+USER_STUDY_PERSONAS: tuple[str, ...] = (
+    "cautious", "efficient", "smooth", "safety-first", "upright")
 """The five simulated users of the user-study preset (names of
 :data:`labeling.preferences.PERSONAS`, which also holds the paper's single expert, ``default``)."""
 

@@ -133,7 +133,8 @@ class _Visual:
 
 def _rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
     r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+    cy, sy = math.cos(y), math.sin(y)
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
                      [-sp, cp * sr, cp * cr]])
@@ -155,8 +156,9 @@ def robot_visuals() -> tuple[_Visual, ...]:
             if mesh_el is None:
                 continue
             origin = vis.find("origin")
-            xyz = [float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split()]
-            rpy = [float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
+            attrs = origin.attrib if origin is not None else {}
+            xyz = [float(v) for v in attrs.get("xyz", "0 0 0").split()]
+            rpy = [float(v) for v in attrs.get("rpy", "0 0 0").split()]
             scale = [float(v) for v in mesh_el.get("scale", "1 1 1").split()]
             mesh = trimesh.load(mesh_el.get("filename"), force="mesh")
             if len(mesh.faces) == 0:
@@ -184,7 +186,8 @@ def _full_model():
     return pin.buildModelFromUrdf(str(baxter_urdf()))
 
 
-def link_placements(side: str, waypoints: np.ndarray, links: Sequence[str]) -> dict[str, np.ndarray]:
+def link_placements(side: str, waypoints: np.ndarray,
+                    links: Sequence[str]) -> dict[str, np.ndarray]:
     """(N, 4, 4) world placement of each of ``links`` at each arm configuration, with every
     other joint at the arm's rest pose (:data:`simulation.robot.REST_POSE`)."""
     import pinocchio as pin
@@ -318,7 +321,8 @@ def log_trajectory(stream: Any, task: Any, traj: Any, *, robot: bool = True,
     """Log one trajectory in its scene; returns what was logged (entity paths, robot mode)."""
     rr = _rr()
     if traj.task_id != task.task_id:
-        raise ConfigError(f"trajectory {traj.trajectory_id} is for {traj.task_id}, not {task.task_id}")
+        raise ConfigError(
+            f"trajectory {traj.trajectory_id} is for {traj.task_id}, not {task.task_id}")
     stream.log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     log_scene(stream, task, root)
     poses = np.asarray(traj.item_poses)
@@ -326,7 +330,8 @@ def log_trajectory(stream: Any, task: Any, traj: Any, *, robot: bool = True,
     stream.log(entity(root, "item_path"), rr.LineStrips3D([poses[:, :3]], colors=[[255, 200, 0]],
                                                           radii=[0.005]), static=True)
     _shape(stream, entity(root, "item", "shape"), task.item.shape, task.item.color,
-           task.item.name + (f" ({', '.join(task.item.attributes)})" if task.item.attributes else ""))
+           task.item.name
+           + (f" ({', '.join(task.item.attributes)})" if task.item.attributes else ""))
     mode = log_robot(stream, traj.arm, traj.waypoints, traj.times, entity(root, "robot")) \
         if robot else "none"
     signals = trajectory_signals(task, traj)
@@ -351,7 +356,8 @@ def view_trajectory(dataset_dir: str | Path, trajectory_id: str, *, save: str | 
     ds = Dataset(dataset_dir)
     task_id = trajectory_id.rpartition("/")[0]
     if task_id not in ds.task_ids():
-        raise DatasetError(f"trajectory {trajectory_id!r}: task {task_id!r} is not in {dataset_dir}")
+        raise DatasetError(
+            f"trajectory {trajectory_id!r}: task {task_id!r} is not in {dataset_dir}")
     cs = ds.candidate_set(task_id, with_trajectories=True)
     traj = cs.trajectories[cs.index_of(trajectory_id)]
     stream = new_stream("view")

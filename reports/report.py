@@ -589,11 +589,12 @@ def build_report(run: str | Path) -> Report:
 
         raise DatasetError(f"{run}/rounds holds no rows; run `coactive study` into it first")
     figdir = run / "figures"
+    keys = ["algorithm", "persona", "alpha", "noise", "task_id", "seed"]
     figdir.mkdir(exist_ok=True)
     cfg = study["config"]
     blocks: list[tuple[str, Any]] = [
         ("h1", f"Study {cfg.get('study')}: report"),
-        ("p", f"{df.groupby(['algorithm', 'persona', 'alpha', 'noise', 'task_id', 'seed'], dropna=False).ngroups} "
+        ("p", f"{df.groupby(keys, dropna=False).ngroups} "
               f"cells, {len(df)} rounds; user {cfg.get('user')}, feedback {cfg.get('feedback')}, "
               f"{cfg.get('seeds')} seeds (base seed {cfg.get('seed')}); coactive "
               f"{study.get('coactive_version')}; dataset {study.get('dataset')}."),

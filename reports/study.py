@@ -40,9 +40,9 @@ import math
 import os
 import time
 import tomllib
-from functools import lru_cache
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -287,7 +287,8 @@ def study_tasks(config: StudyConfig, dataset: Any) -> tuple[list[str], list[str]
         missing = [t for t in config.tasks if t not in have]
         if missing:
             raise DatasetError(f"tasks {missing} are not in the dataset; it holds {have}")
-        chosen = [t for t in config.tasks if "~" not in t] if config.variants else list(config.tasks)
+        chosen = ([t for t in config.tasks if "~" not in t] if config.variants
+                  else list(config.tasks))
     else:
         chosen = base
     if config.variants:
@@ -363,7 +364,8 @@ class StudyContext:
         return CachedPreference(model, s)
 
 
-def _labels_gains(dataset: Any, sets: Mapping[str, Any]) -> dict[tuple[str | None, str], np.ndarray]:
+def _labels_gains(dataset: Any,
+                  sets: Mapping[str, Any]) -> dict[tuple[str | None, str], np.ndarray]:
     """Likert ratings from the dataset's ``labels`` table, where it covers a task's candidates
     for a simulated persona (the newest label of each trajectory wins)."""
     try:
@@ -419,6 +421,13 @@ def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyCo
     from datasets import Dataset
 
     ds = Dataset(dataset_dir)
+    if "zerog" in config.feedback:
+        try:
+            import labeling.zerog  # noqa: F401
+        except ModuleNotFoundError as exc:
+            raise ConfigError(
+                f"feedback {config.feedback!r} needs the zero-G editor (labeling.zerog), which "
+                f"this installation lacks ({exc}); use --feedback rerank") from None
     test, base = study_tasks(config, ds)
     needs_pretrain = any(a in PRETRAINED for a in config.algorithms)
     train_ids: dict[str, tuple[str, ...]] = {}
@@ -704,7 +713,8 @@ def _answer(users: Mapping[str, Any], kinds: Sequence[str], cs: Any, ranking: np
     return ev
 
 
-def _train_ratings(cell: Cell, ctx: StudyContext, pref: Any, train: Sequence[Any]) -> list[np.ndarray]:
+def _train_ratings(cell: Cell, ctx: StudyContext, pref: Any,
+                   train: Sequence[Any]) -> list[np.ndarray]:
     """The 1-5 ratings of the training sets by the cell's user (what Oracle-SVM learns from)."""
     if cell.user == "linear":
         return [_likert(pref.score(cs), cs, pref) for cs in train]

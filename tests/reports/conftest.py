@@ -17,9 +17,9 @@ VARIANTS = ("m01-cereal~object", "m01-cereal~env", "m01-cereal~both")
 
 @pytest.fixture(scope="session")
 def tiny_dataset(tmp_path_factory):
+    from datasets import Dataset
     from labeling.likert import label_dataset
     from reports.benchmarks.bench_study import synthetic_dataset
-    from datasets import Dataset
 
     out = synthetic_dataset(tmp_path_factory.mktemp("data") / "ds", BASE + VARIANTS, per_task=10,
                             seed=7)

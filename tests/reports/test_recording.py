@@ -11,7 +11,11 @@ import numpy as np
 import pytest
 
 from reports.recording import (
-    entity, record_study, recording_entities, trajectory_signals, view_trajectory,
+    entity,
+    record_study,
+    recording_entities,
+    trajectory_signals,
+    view_trajectory,
 )
 
 
@@ -22,7 +26,8 @@ def _rerun_cli() -> str:
 
 def _verify(path: Path) -> None:
     res = subprocess.run([_rerun_cli(), "rrd", "verify", str(path)], capture_output=True,
-                         text=True, timeout=120, env={"RERUN_ANALYTICS": "0", "PATH": "/usr/bin:/bin"})
+                         text=True, timeout=120,
+                         env={"RERUN_ANALYTICS": "0", "PATH": "/usr/bin:/bin"})
     assert res.returncode == 0, res.stderr
     assert "verified without error" in (res.stdout + res.stderr)
 
@@ -67,7 +72,8 @@ def test_signals_of_a_known_motion():
     task = get_task("h01-knife")
     n = 5
     top = task.counter.top_z
-    pos = np.column_stack([np.full(n, 0.7), np.linspace(-0.3, 0.3, n), top + np.linspace(0.1, 0.3, n)])
+    pos = np.column_stack([np.full(n, 0.7), np.linspace(-0.3, 0.3, n),
+                           top + np.linspace(0.1, 0.3, n)])
     half = np.pi / 4  # 90 degrees about x at the end
     angles = np.linspace(0, half, n)
     quats = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(n), np.zeros(n)])

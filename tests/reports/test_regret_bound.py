@@ -32,7 +32,8 @@ def test_tpp_regret_below_the_bound_at_every_T(bound_run):
     for key, g in df.groupby(["alpha", "noise", "task_id", "seed"]):
         c = cells.loc[key]
         T = g["round"].to_numpy()
-        expect = np.cumsum(g["xi"]) / (key[0] * T) + 2 * c["R"] * c["norm_w"] / (key[0] * np.sqrt(T))
+        alpha = key[0]
+        expect = np.cumsum(g["xi"]) / (alpha * T) + 2 * c["R"] * c["norm_w"] / (alpha * np.sqrt(T))
         np.testing.assert_allclose(g["bound"], expect, rtol=1e-9)
 
 

@@ -10,7 +10,13 @@ import pandas as pd
 import pytest
 
 from reports.report import (
-    PAPER_TABLE1, ROW_LABELS, Verdict, build_report, compute_verdicts, loglog_slope, mean_ci,
+    PAPER_TABLE1,
+    ROW_LABELS,
+    Verdict,
+    build_report,
+    compute_verdicts,
+    loglog_slope,
+    mean_ci,
     read_verdicts,
 )
 from reports.study import read_cells, read_rounds

@@ -10,8 +10,15 @@ import pytest
 
 from coactive.errors import ConfigError, DatasetError
 from reports.study import (
-    StudyConfig, build_grid, load_config, read_cells, read_rounds, read_study, read_trace,
-    run_study, study_tasks,
+    StudyConfig,
+    build_grid,
+    load_config,
+    read_cells,
+    read_rounds,
+    read_study,
+    read_trace,
+    run_study,
+    study_tasks,
 )
 from tests.reports.conftest import BASE, SMALL_TABLE1
 
@@ -115,7 +122,8 @@ def test_regret_and_ndcg_are_those_of_the_shown_trajectory(table1_run, tiny_data
 
     df = read_rounds(table1_run)
     trace = read_trace(table1_run)
-    row = df[(df["algorithm"] == "tpp") & (df["task_id"] == "e01-eggs") & (df["round"] == 1)].iloc[0]
+    sel = (df["algorithm"] == "tpp") & (df["task_id"] == "e01-eggs") & (df["round"] == 1)
+    row = df[sel].iloc[0]
     top = trace[(trace["algorithm"] == "tpp") & (trace["task_id"] == "e01-eggs")
                 & (trace["round"] == 1)].iloc[0]["top_trajectory_id"]
     cs = Dataset(tiny_dataset).candidate_set("e01-eggs", with_trajectories=True)
