@@ -197,7 +197,14 @@ def _sapien_pose(pose: Pose | np.ndarray):
 
 
 class CheckoutRenderer:
-    """One task's scene in SAPIEN, with a fixed camera, ready to render its trajectories."""
+    """One task's scene in SAPIEN, with a fixed camera, ready to render its trajectories.
+
+    ``width`` x ``height`` is the picture size in pixels; ``decimate`` picks Baxter's visual
+    meshes (True: decimated with :data:`simulation.meshes.DEFAULT_DECIMATION`, False: the full
+    DAE meshes, or a :class:`simulation.meshes.DecimationSpec`); ``camera`` is the fixed view;
+    ``robot=False`` leaves Baxter out (the near-empty baseline of the render benchmark).
+    Raises :class:`RenderingUnavailableError` where SAPIEN finds no Vulkan device.
+    """
 
     def __init__(
         self,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -126,6 +127,7 @@ def test_camera_spec_validates_and_looks_at_its_target():
     assert np.linalg.det(m[:3, :3]) == pytest.approx(1.0)
 
 
+@pytest.mark.sim
 def test_visual_urdf_leaves_collision_geometry_untouched():
     from simulation.assets import baxter_urdf
     from simulation.meshes import visual_urdf
@@ -320,3 +322,54 @@ def test_render_cli_writes_the_videos(monkeypatch, tmp_path, capsys, renderer, t
     out = tmp_path / "t-render_000.mp4"
     assert out.is_file() and out.stat().st_size > 0
     assert str(out) in capsys.readouterr().out
+
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+
+
+@pytest.mark.render
+@pytest.mark.browser
+@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="Debian chromium is not installed")
+def test_chromium_plays_both_video_formats(renderer, task, tmp_path):
+    import functools
+    import http.server
+    import threading
+
+    from playwright.sync_api import sync_playwright
+
+    traj = _trajectory(renderer, task, n=4, duration=0.6)
+    infos = [renderer.render_video(traj, tmp_path / f"clip{suffix}", fps=10, codec=codec)
+             for codec, suffix in (("vp9", ".webm"), ("h264", ".mp4"))]
+    (tmp_path / "index.html").write_text(
+        "<!doctype html><body>"
+        + "".join(f'<video id="v{i}" src="{info.path.name}" muted preload="auto"></video>'
+                  for i, info in enumerate(infos))
+        + "</body>"
+    )
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(tmp_path))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS,
+                                        headless=True)
+            try:
+                page = browser.new_page()
+                page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")
+                for i, info in enumerate(infos):
+                    page.wait_for_function(f"document.getElementById('v{i}').readyState === 4",
+                                           timeout=20_000)
+                    size = page.evaluate(f"[v{i}.videoWidth, v{i}.videoHeight, v{i}.duration]")
+                    assert size[:2] == [info.width, info.height]
+                    assert size[2] == pytest.approx(info.frame_count / info.fps, abs=0.15)
+                    page.evaluate(f"v{i}.play()")
+                    page.wait_for_function(f"v{i}.ended", timeout=20_000)
+                    assert page.evaluate(f"v{i}.error") is None
+            finally:
+                browser.close()
+    finally:
+        server.shutdown()
+        server.server_close()
