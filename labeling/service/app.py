@@ -59,7 +59,8 @@ class RatingIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     trajectory_id: Id
-    rating: Annotated[int, Field(strict=True, ge=1, le=5, description="Likert score 1 (bad) to 5 (good)")]
+    rating: Annotated[int, Field(strict=True, ge=1, le=5,
+                                 description="Likert score 1 (bad) to 5 (good)")]
 
 
 class RatingOut(BaseModel):
@@ -214,7 +215,8 @@ def create_app(
         lifespan=lifespan,
     )
     app.state.service = svc
-    bearer = HTTPBearer(auto_error=False, description="A labeller token from `coactive labellers add`")
+    bearer = HTTPBearer(auto_error=False,
+                        description="A labeller token from `coactive labellers add`")
 
     async def who(
         creds: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
@@ -235,7 +237,8 @@ def create_app(
 
     async def admin(lab: Annotated[Labeller, Depends(who)]) -> Labeller:
         if not lab.admin:
-            raise _fail(403, f"labeller {lab.name!r} is not an admin; /api/stats needs an admin token")
+            raise _fail(403, f"labeller {lab.name!r} is not an admin; "
+                             "/api/stats needs an admin token")
         return lab
 
     def clip(tid: str) -> Any:
@@ -374,7 +377,8 @@ def create_app(
         return event_out(row)
 
     @app.post("/api/skip", responses={404: {"description": "Unknown unit"}})
-    async def post_skip(body: SkipIn, lab: Annotated[Labeller, Depends(labeller)]) -> dict[str, Any]:
+    async def post_skip(body: SkipIn,
+                        lab: Annotated[Labeller, Depends(labeller)]) -> dict[str, Any]:
         """Do not offer this trajectory / task / pair to me again."""
         if body.mode == "likert":
             if body.trajectory_id is None:

@@ -15,7 +15,6 @@ from __future__ import annotations
 import asyncio
 import gc
 import json
-import statistics
 import tempfile
 import time
 from dataclasses import dataclass, field

@@ -113,7 +113,8 @@ def test_rating_twice_is_refused(dataset, tokens, task_ids):
     tid = next(iter(task_ids.values()))[0]
     with client(dataset) as c:
         h = bearer(tokens["alice"])
-        assert c.post("/api/ratings", json={"trajectory_id": tid, "rating": 2}, headers=h).status_code == 201
+        r = c.post("/api/ratings", json={"trajectory_id": tid, "rating": 2}, headers=h)
+        assert r.status_code == 201
         r = c.post("/api/ratings", json={"trajectory_id": tid, "rating": 5}, headers=h)
         assert r.status_code == 409 and "already" in r.json()["detail"]
     assert labels(dataset).column("rating").to_pylist() == [2]
@@ -230,7 +231,8 @@ def test_stats_are_for_admins_only(dataset, tokens, task_ids):
     tid = next(iter(task_ids.values()))[0]
     with client(dataset, admin_token="s3cret") as c:
         for name, r in (("alice", 1), ("bob", 2)):
-            c.post("/api/ratings", json={"trajectory_id": tid, "rating": r}, headers=bearer(tokens[name]))
+            c.post("/api/ratings", json={"trajectory_id": tid, "rating": r},
+                   headers=bearer(tokens[name]))
         assert c.get("/api/stats", headers=bearer(tokens["alice"])).status_code == 403
         assert c.get("/api/stats").status_code == 401
         for tok in (tokens["boss"], "s3cret"):
@@ -242,7 +244,8 @@ def test_stats_are_for_admins_only(dataset, tokens, task_ids):
             prog = {p["labeller"]: p["likert"]["done"] for p in s["progress"]}
             assert prog["alice"] == 1 and prog["carol"] == 0
         # the --admin-token reads statistics but cannot label
-        r = c.post("/api/ratings", json={"trajectory_id": tid, "rating": 3}, headers=bearer("s3cret"))
+        r = c.post("/api/ratings", json={"trajectory_id": tid, "rating": 3},
+                   headers=bearer("s3cret"))
         assert r.status_code == 403
 
 
@@ -269,7 +272,8 @@ def test_media_is_signed_and_cannot_escape_the_dataset(dataset, tokens, tmp_path
 def test_state_survives_a_restart(dataset, tokens):
     with client(dataset, ratings_per_trajectory=1) as c:
         tid = c.get("/api/next", headers=bearer(tokens["alice"])).json()["trajectory_id"]
-        c.post("/api/ratings", json={"trajectory_id": tid, "rating": 5}, headers=bearer(tokens["alice"]))
+        c.post("/api/ratings", json={"trajectory_id": tid, "rating": 5},
+               headers=bearer(tokens["alice"]))
     with client(dataset, ratings_per_trajectory=1) as c:
         for name in ("alice", "bob"):
             r = c.get("/api/next", headers=bearer(tokens[name])).json()

@@ -105,3 +105,33 @@ def test_bad_configuration():
         Assigner(["u"], k=0)
     with pytest.raises(ConfigError):
         Assigner(["u", "u"], k=1)
+
+
+def test_progress_matches_a_brute_force_count(rng):
+    units = [f"u{i}" for i in range(40)]
+    a = Assigner(units, k=2)
+    names = ["a", "b", "c", "d"]
+    judged: dict[str, set[str]] = {u: set() for u in units}
+    skipped: dict[str, set[str]] = {n: set() for n in names}
+    for _ in range(150):
+        n = names[int(rng.integers(len(names)))]
+        u = a.next_for(n)
+        if u is None:
+            continue
+        op = rng.random()
+        if op < 0.15:
+            a.skip(n, u)
+            skipped[n].add(u)
+        else:
+            a.reserve(n, u)
+            if op < 0.25:
+                a.cancel(n, u)
+            else:
+                a.confirm(n, u)
+                judged[u].add(n)
+        for m in names:
+            want_open = sum(1 for v in units
+                            if len(judged[v]) < 2 and m not in judged[v] and v not in skipped[m])
+            done = sum(1 for v in units if m in judged[v])
+            assert a.progress(m).done == done
+            assert a.progress(m).total == done + want_open

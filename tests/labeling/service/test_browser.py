@@ -14,6 +14,8 @@ from tests.labeling.service._util import ServerProcess
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]
+PROGRESS = "document.getElementById('progress').textContent === '{}'"
+STATUS = "document.getElementById('status').textContent === '{}'"
 
 pytestmark = [
     pytest.mark.browser,
@@ -36,7 +38,7 @@ def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_p
             page.wait_for_selector("#login[open]")
             page.fill("#token-input", tokens["alice"])
             page.click("#token-save")
-            page.wait_for_function("document.getElementById('progress').textContent === '0 of 12 rated'")
+            page.wait_for_function(PROGRESS.format("0 of 12 rated"))
             assert page.text_content("#item") == "cereal box"
             assert "Signed in as alice" in page.text_content("#who")
             # the video plays: enough data, and time moves on
@@ -48,22 +50,23 @@ def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_p
             assert shot.stat().st_size > 10_000
 
             page.keyboard.press("4")  # rate with a key press
-            page.wait_for_function("document.getElementById('progress').textContent === '1 of 12 rated'")
+            page.wait_for_function(PROGRESS.format("1 of 12 rated"))
             assert "Saved rating 4" in page.text_content("#status")
 
             page.reload()  # the token is remembered
-            page.wait_for_function("document.getElementById('progress').textContent === '1 of 12 rated'")
+            page.wait_for_function(PROGRESS.format("1 of 12 rated"))
             assert page.eval_on_selector("#login", "d => d.open") is False
 
             page.click("button.mode[data-mode=rerank]")
             page.wait_for_selector("#ranking button.pick")
-            assert page.eval_on_selector_all("#ranking li", "els => els.length") == len(task_ids[first_task])
+            n_shown = page.eval_on_selector_all("#ranking li", "els => els.length")
+            assert n_shown == len(task_ids[first_task])
             page.wait_for_function(
                 "(() => { const v = document.getElementById('rerank-top');"
                 " return v.readyState >= 2; })()", timeout=20000)
             pick = page.get_attribute("#ranking button.pick >> nth=1", "data-id")
             page.click("#ranking button.pick >> nth=1")
-            page.wait_for_function("document.getElementById('status').textContent === 'Saved your pick.'")
+            page.wait_for_function(STATUS.format("Saved your pick."))
             browser.close()
     finally:
         if server.proc.poll() is None:
@@ -73,6 +76,7 @@ def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_p
     assert [(r["trajectory_id"], r["labeller"], r["rating"], r["source"]) for r in labels] == [
         (first, "alice", 4, "human")]
     fb = ds.read_feedback().to_pylist()
-    assert [(e["kind"], e["task_id"], e["shown_id"], e["feedback_id"], e["labeller"]) for e in fb] == [
+    got = [(e["kind"], e["task_id"], e["shown_id"], e["feedback_id"], e["labeller"]) for e in fb]
+    assert got == [
         ("rerank", first_task, first, pick, "alice")]
     assert pick == task_ids[first_task][2]  # the second pick button is rank 3

@@ -10,6 +10,7 @@ from collections import Counter
 from pathlib import Path
 
 import pyarrow.dataset as pads
+
 from labeling.service.store import read_snapshot
 from reports.benchmarks.bench_service import make_load_dataset, run_load
 from tests.labeling.service._util import ServerProcess

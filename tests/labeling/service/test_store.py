@@ -66,7 +66,8 @@ def test_crash_recovery_replays_the_log_once(dataset, tmp_path):
         st.close()
     assert list((image / ".service" / "wal").glob("*.wal")), "rows should still be in the log"
     assert ids(image) == []  # not yet in a part...
-    assert sorted(r for r in read_snapshot(image, "labels").column("label_id").to_pylist()) == sorted(acked)
+    snapshot = read_snapshot(image, "labels").column("label_id").to_pylist()
+    assert sorted(snapshot) == sorted(acked)
     with LabelStore(image):  # ...but start-up replays them, before any request
         assert sorted(ids(image)) == sorted(acked)
     assert sorted(ids(image)) == sorted(acked)  # and a second start adds nothing
