@@ -373,3 +373,24 @@ def test_chromium_plays_both_video_formats(renderer, task, tmp_path):
     finally:
         server.shutdown()
         server.server_close()
+
+
+@pytest.mark.sim
+def test_two_processes_building_the_mesh_cache_at_once_agree(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("from simulation.meshes import visual_urdf; p = visual_urdf(True); "
+            "import xml.etree.ElementTree as ET, os; "
+            "m = ET.parse(p).getroot().findall('link/visual/geometry/mesh'); "
+            "assert m and all(os.path.getsize(e.get('filename')) > 0 for e in m); print(p)")
+    env = {**os.environ, "COACTIVE_CACHE": str(tmp_path)}
+    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [o[1][-500:] for o in outs]
+    paths = {o[0].strip().splitlines()[-1] for o in outs}
+    assert len(paths) == 1
+    # Only finished directories remain: the loser's temporary build was removed.
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".baxter-visual")]
+    assert leftovers == []
