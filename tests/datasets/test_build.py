@@ -365,3 +365,15 @@ def test_render_adds_videos_to_an_existing_dataset(local_ray, tmp_path):
         assert frames == r["frame_count"] > 1
     assert ds.task_status()["m01-cereal"]["rendered"] is True
     assert generate(out, **kw, render=True).skipped == ("m01-cereal",)
+
+
+def test_all_tasks_includes_variants(local_ray, tmp_path):
+    from simulation.catalogue import catalogue
+
+    report = generate(tmp_path / "all", tasks="all", per_task=1, seed=1, progress=False,
+                      sampler="tests.datasets.fakes:sample_candidates",
+                      featurizer="tests.datasets.fakes:featurize")
+    assert report.ok
+    ds = Dataset(tmp_path / "all")
+    assert ds.task_ids() == [t.task_id for t in catalogue(include_variants=True)]
+    assert ds.has_variants() and len(ds.task_ids()) == 64

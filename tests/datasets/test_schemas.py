@@ -141,3 +141,22 @@ def test_rounds_schema_declared():
     ):
         assert col in s.names
     assert s.field("round").type == pa.int32() and s.field("seed").type == pa.int64()
+
+
+def test_round_trip_property():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=40, deadline=None)
+    @given(st.lists(st.tuples(st.integers(2, 40), st.integers(0, 2**63 - 1)), min_size=0,
+                    max_size=6), st.integers(0, 2**32 - 1))
+    def check(shapes, seed):
+        rng = np.random.default_rng(seed)
+        trajs = [make_trajectory(rng, "h01-knife", i, n=n, seed=s) for i, (n, s) in
+                 enumerate(shapes)]
+        back = schemas.table_to_trajectories(schemas.trajectories_to_table(trajs))
+        assert len(back) == len(trajs)
+        for a, b in zip(trajs, back, strict=True):
+            _same(a, b)
+
+    check()
