@@ -60,6 +60,8 @@ BASE_ALGORITHMS: tuple[str, ...] = (
 )
 PRETRAINED: frozenset[str] = frozenset({"tpp-pretrained", "mmp-online-pretrained", "oracle-svm"})
 """Algorithms that are fitted on the training tasks before the first round."""
+STATIC: frozenset[str] = frozenset({"manual", "geometric", "oracle-svm"})
+"""Algorithms whose ranking never changes with feedback (scores are per candidate)."""
 VARIANT_KINDS: tuple[str, ...] = ("object", "env", "both")
 DEFAULT_MMP_C_GRID: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)
 
@@ -591,6 +593,12 @@ class CellResult:
     """The cell's ``RUN/cells`` row."""
 
 
+def stable_rank(scores: np.ndarray) -> np.ndarray:
+    from learners.base import stable_rank as rank
+
+    return np.asarray(rank(scores), dtype=np.int64)
+
+
 def _ndcg(ranking: np.ndarray, gains: np.ndarray, k: int) -> float:
     from learners.metrics import ndcg_at_k
 
@@ -629,6 +637,10 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
                 if ev.has_feedback:
                     learner.update(tcs, int(ev.shown_index), np.asarray(ev.feedback_phi))
 
+    # A learner that never learns ranks by a fixed per-candidate score: score the task once
+    # (Manual's geometric costs are the expensive part of a cell otherwise).
+    static_scores = (np.asarray(learner.score(cs_full), dtype=np.float64)
+                     if cell.algorithm in STATIC else None)
     rounds, trace = [], []
     regrets, xis = [], []
     counts = {"rerank": 0, "zerog": 0, "alpha": 0, "none": 0}
@@ -643,7 +655,10 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
             cs = cs_full
         s = s_full[idx]
         gains = gains_full[idx]
-        ranking = np.asarray(learner.rank(cs), dtype=np.int64)
+        if static_scores is not None:
+            ranking = stable_rank(static_scores[idx])
+        else:
+            ranking = np.asarray(learner.rank(cs), dtype=np.int64)
         top = int(ranking[0])
         regret = float(s.max() - s[top])
         regrets.append(regret)
@@ -684,7 +699,8 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
                                         np.asarray(xis)), dtype=np.float64)
         for row, b in zip(rounds, bound, strict=True):
             row["bound"] = float(b)
-    final_rank = np.asarray(learner.rank(cs_full), dtype=np.int64)
+    final_rank = (stable_rank(static_scores) if static_scores is not None
+                  else np.asarray(learner.rank(cs_full), dtype=np.int64))
     final_top = int(final_rank[0])
     summary = {
         "algorithm": cell.algorithm, "user": cell.user, "persona": cell.persona,
@@ -900,7 +916,10 @@ class StudyRun:
     cells_run: int
     """Cells run now (the rest were already done)."""
     seconds: float
-    """Wall time of the cells (not counting loading the dataset or the recording)."""
+    """Wall time of the cells (not counting loading the dataset, starting Ray or the
+    recording)."""
+    ray_start_seconds: float = 0.0
+    """Time spent connecting to or starting Ray."""
 
 
 def _batches(cells: Sequence[Cell], size: int) -> list[list[Cell]]:
@@ -955,6 +974,7 @@ def run_study(
     if progress:
         progress(finished, total)
     start = time.perf_counter()
+    ray_start = 0.0
     if todo:
         workers = config.workers or (os.cpu_count() or 1)
         if config.workers == -1:
@@ -964,13 +984,15 @@ def run_study(
                 if progress:
                     progress(finished, total)
         else:
-            finished = _run_on_ray(run, ctx, todo, workers, finished, total, progress)
-    seconds = time.perf_counter() - start
+            finished, ray_start = _run_on_ray(run, ctx, todo, workers, finished, total,
+                                              progress)
+    seconds = time.perf_counter() - start - ray_start
     if config.record:
         from reports.recording import record_study
 
         record_study(run, ctx)
-    return StudyRun(run=run, cells_total=total, cells_run=len(todo), seconds=seconds)
+    return StudyRun(run=run, cells_total=total, cells_run=len(todo), seconds=seconds,
+                    ray_start_seconds=ray_start)
 
 
 def _differing(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
@@ -979,7 +1001,8 @@ def _differing(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
 
 
 def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], workers: int,
-                finished: int, total: int, progress: Callable[[int, int], None] | None) -> int:
+                finished: int, total: int,
+                progress: Callable[[int, int], None] | None) -> tuple[int, float]:
     import ray
 
     from datasets.build import start_ray
@@ -987,7 +1010,9 @@ def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], workers: int
     address = ctx.config.ray_address or os.environ.get("RAY_ADDRESS")
     # A new local instance on loopback unless an address is given (the same rule as
     # `coactive generate`); a Ray already initialised in this process is used as it is.
+    t0 = time.perf_counter()
     started = start_ray(workers, address)
+    ray_start = time.perf_counter() - t0
     try:
         n_cpus = int(ray.cluster_resources().get("CPU", workers)) if address else workers
         size = ctx.config.batch_size or max(1, math.ceil(len(todo) / (4 * max(1, n_cpus))))
@@ -1007,7 +1032,7 @@ def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], workers: int
     finally:
         if started:
             ray.shutdown()
-    return finished
+    return finished, ray_start
 
 
 __all__ = [
