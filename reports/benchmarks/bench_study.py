@@ -70,10 +70,13 @@ def synthetic_dataset(
 
 
 def _cells_per_second(dataset: Path, workers: int, n_seeds: int) -> tuple[float, int]:
+    """Cells per second of a table1-like grid (Ray's start-up excluded, its workers' warm-up
+    included: that is what a study pays)."""
     from reports.study import load_config, run_study
 
     cfg = load_config("table1", overrides={"seeds": n_seeds, "workers": workers, "record": False,
-                                            "algorithms": ("tpp", "mmp-online", "manual")})
+                                            "algorithms": ("tpp", "tpp:robot-arm", "mmp-online",
+                                                           "manual", "geometric")})
     with tempfile.TemporaryDirectory() as tmp:
         res = run_study(cfg, dataset, Path(tmp) / "run")
     return res.cells_run / res.seconds, res.cells_run
@@ -93,10 +96,10 @@ def run():
 
             t0 = time.perf_counter()
             dataset = synthetic_dataset(Path(tmp) / "ds", [t.task_id for t in catalogue()],
-                                        per_task=40)
-            note = f"synthetic 16 x 40 dataset ({time.perf_counter() - t0:.0f} s to build)"
-        one, n1 = _cells_per_second(dataset, 1, 4)
-        two, n2 = _cells_per_second(dataset, 2, 4)
+                                        per_task=80)
+            note = f"synthetic 16 x 80 dataset ({time.perf_counter() - t0:.0f} s to build)"
+        one, n1 = _cells_per_second(dataset, 1, 6)
+        two, n2 = _cells_per_second(dataset, 2, 6)
         results.append(BenchResult(
             name=f"study cells/s, workers 2 ({n2} cells)", value=two, unit="cells/s",
             baseline_name="workers 1", baseline_value=one, ratio=two / one,
@@ -111,7 +114,8 @@ def run():
         results.append(BenchResult(
             name=f"table1 preset, paper scale ({res.cells_run} cells)", value=wall, unit="s",
             target="<= 60 s on 2 cores", met=wall <= 60.0,
-            note=f"{res.seconds:.1f} s in cells; {note}",
+            note=f"{res.seconds:.1f} s in cells, {res.ray_start_seconds:.1f} s starting Ray; "
+                 f"{note}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores",
         ))
     return results
 
