@@ -27,9 +27,10 @@ from simulation.tasks import (
     Task,
 )
 
-# The counter spans x 0.40-0.90 in front of Baxter: the band the left arm reaches with the
-# item held upright (measured with simulation.robot's IK); the customer stands at its far edge.
-COUNTER = Counter(center=(0.65, 0.0, -0.40), size=(0.50, 1.60, 0.50))
+# The counter spans x 0.44-0.92 in front of Baxter: clear of its pedestal (which reaches
+# x = 0.42 at counter height) and within the band the left arm reaches with the item held
+# upright (measured with simulation.robot's IK); the customer stands at its far edge.
+COUNTER = Counter(center=(0.68, 0.0, -0.40), size=(0.48, 1.60, 0.50))
 TOP = COUNTER.top_z
 START_XY = (0.60, 0.52)
 GOAL_XY = (0.60, -0.16)
@@ -132,7 +133,7 @@ def tomatoes_obj(x: float, y: float) -> SceneObject:
     return _obj("tomatoes", x, y, _sphere(0.055), ("fragile",), (0.85, 0.15, 0.1))
 
 
-CUSTOMER = Person(position=(1.10, 0.15, -0.93))
+CUSTOMER = Person(position=(1.12, 0.15, -0.93))
 
 
 def _task(task_id: str, activity: str, description: str, item: str, objects, person=None,
@@ -161,16 +162,16 @@ BASE_TASKS: tuple[Task, ...] = (
     _task("m03-soda", "manipulation", "check out a soda can past a phone",
           "soda can", [phone(0.60, 0.17), cans(0.78, 0.05)]),
     _task("m04-bread", "manipulation", "check out a bread loaf past a milk carton",
-          "bread loaf", [milk_carton(0.60, 0.18), cans(0.47, 0.30)]),
+          "bread loaf", [milk_carton(0.60, 0.18), cans(0.49, 0.30)]),
     _task("m05-pot", "manipulation", "check out a cast-iron pot past an egg carton",
           "cast-iron pot", [egg_carton(0.62, 0.18), bread(0.78, 0.04)]),
     # environment-centric: interactions with surrounding objects matter
     _task("e01-eggs", "environment", "check out an egg carton past a laptop and a glass of water",
-          "egg carton", [laptop(0.68, 0.18), glass_of_water(0.46, 0.06)]),
+          "egg carton", [laptop(0.70, 0.18), glass_of_water(0.48, 0.06)]),
     _task("e02-wine", "environment", "check out a glass of wine past a laptop and a flower vase",
-          "wine glass", [laptop(0.58, 0.17), vase(0.82, 0.20)]),
+          "wine glass", [laptop(0.60, 0.17), vase(0.82, 0.20)]),
     _task("e03-milk", "environment", "check out a heavy milk jug past a laptop and eggs",
-          "milk jug", [laptop(0.70, 0.20), egg_carton(0.46, 0.15)]),
+          "milk jug", [laptop(0.73, 0.20), egg_carton(0.505, 0.15)]),
     _task("e04-vase", "environment", "check out a flower vase past a tablet and cans",
           "flower vase", [tablet(0.60, 0.18), cans(0.80, 0.10)]),
     _task("e05-coffee", "environment", "check out a hot coffee past a laptop and bread",
@@ -227,6 +228,10 @@ def _footprint(o: SceneObject, x: float, y: float) -> tuple[float, float, float,
     return x - hx, x + hx, y - hy, y + hy
 
 
+# candidate nudges (metres) for a rearranged object, nearest first
+_NUDGES = tuple(sorted((round(0.02 * k, 2) for k in range(-12, 13)), key=lambda v: (abs(v), -v)))
+
+
 def _rearrange(task: Task) -> Task:
     """A new environment: objects mirrored in x about the row the item travels along and moved
     6 cm along it (alternately up and down the path), the start moved 10 cm further from the
@@ -248,10 +253,10 @@ def _rearrange(task: Task) -> Task:
         x0 = min(max(1.26 - x, c0 + hx + 0.01), c1 - hx - 0.01)
         y0 = y + (0.06 if k % 2 == 0 else -0.06)
         chosen = None
-        for dy in (0.0, 0.04, -0.04, 0.08, -0.08, 0.12, -0.12, 0.16, -0.16, 0.20, -0.20, 0.24, -0.24):
-            for dx in (0.0, 0.06, -0.06, 0.12, -0.12):
+        for dy in _NUDGES:
+            for dx in _NUDGES[:9]:
                 fx0, fx1, fy0, fy1 = _footprint(o, x0 + dx, y0 + dy)
-                if fx0 < c0 + 0.01 or fx1 > c1 - 0.01:
+                if fx0 < c0 + 0.01 - 1e-9 or fx1 > c1 - 0.01 + 1e-9:
                     continue
                 if any(fx0 < b[1] + 0.02 and b[0] < fx1 + 0.02 and fy0 < b[3] + 0.02 and b[2] < fy1 + 0.02
                        for b in placed):

@@ -113,7 +113,7 @@ def draw_family(rng: np.random.Generator) -> Family:
     wiggly = rng.random() < 0.3
     amp = float(rng.uniform(0.05, 0.12)) if wiggly else 0.0
     bumps = int(rng.integers(2, 4))
-    contorted = rng.random() < 0.2
+    contorted = rng.random() < 0.25
     planner = "RRT" if rng.random() < 0.3 else "RRTConnect"
     lateral = float(rng.uniform(0.02, 0.08))
     return Family(route, clearance, tilt, axis, amp, bumps, contorted, planner, lateral)
@@ -400,11 +400,14 @@ def endpoint_configs(task: Task, arm: BaxterArm | None = None) -> tuple[np.ndarr
 
 # ---------------------------------------------------------------------------- sampling
 def _contorted_posture(arm: BaxterArm, rng: np.random.Generator) -> np.ndarray:
-    """A posture far from the natural one: elbow flipped up, wrist rolled, drawn at random."""
+    """A posture far from the natural one, drawn at random: shoulder swung, upper arm and
+    forearm rolled, so that walking towards it in the null space swivels the elbow (in across
+    the body, or out and down) while the item keeps its pose."""
     q = arm.natural.copy()
-    q[2] = rng.choice([-1.0, 1.0]) * rng.uniform(1.6, 2.6)  # e0: upper-arm roll flips the elbow
-    q[4] = rng.uniform(-2.5, 2.5)  # w0: forearm roll
-    q[5] = rng.uniform(-1.2, 1.9)  # w1
+    q[0] += rng.uniform(-1.0, 1.0)  # s0: shoulder swing
+    q[1] += rng.uniform(-0.5, 0.8)  # s1: shoulder pitch
+    q[2] += rng.choice([-1.0, 1.0]) * rng.uniform(1.2, 2.5)  # e0: upper-arm roll
+    q[4] += rng.uniform(-2.0, 2.0)  # w0: forearm roll
     return np.clip(q, arm.lower, arm.upper)
 
 
@@ -431,14 +434,17 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
     line = np.linspace(pose_to_array(task.start), pose_to_array(task.goal), len(poses) + 2)[1:-1]
     for k, p in enumerate(poses):
         contort_here = fam.contorted and k in mid
-        seeds = [posture, q] if contort_here and k == mid.start else [q]
+        seeds = [q]
+        # the first contorted pose walks far along the null space; later ones keep the pull
+        walk = (40 if k == mid.start else 8) if contort_here else 0
         # an unreachable key pose is pulled halfway to the straight start-goal line (tilt
         # halved too) and, failing that, left out: the planner joins its neighbours
         for blend in (1.0, 0.5):
             target = p if blend == 1.0 else _blend_pose(line[k], p, blend)
             try:
                 q = arm.ik(target, task, rng, seeds=seeds, posture=posture if contort_here else arm.natural,
-                           restarts=1, scene=scene, iters=60)
+                           restarts=1, scene=scene, iters=60, posture_gain=0.3 if contort_here else 0.05,
+                           posture_iters=walk)
             except UnreachablePoseError:
                 continue
             chain.append(q)

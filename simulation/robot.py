@@ -261,6 +261,7 @@ class BaxterArm:
         damping: float = 1e-1,
         tol: float = 1e-4,
         posture_gain: float = 0.05,
+        posture_iters: int = 0,
     ) -> tuple[np.ndarray, float]:
         """Damped least squares on the 6-D frame error, pulled towards ``posture`` in the null
         space. Returns (q, residual), residual = |log6 error| (m / rad mix)."""
@@ -271,24 +272,25 @@ class BaxterArm:
         eye6 = np.eye(6)
         err_norm = np.inf
         best, since_best = np.inf, 0
-        for _ in range(iters):
+        for it in range(iters + posture_iters):
+            walking = it < posture_iters  # keep drifting towards the posture in the null space
             pin.forwardKinematics(m, d, q)
             cur = pin.updateFramePlacement(m, d, fid)
             err = pin.log6(cur.actInv(target)).vector  # in the local frame
             err_norm = float(np.linalg.norm(err))
-            if err_norm < tol:
+            if err_norm < tol and not walking:
                 break
             # stalled (against a joint limit or out of reach): give up early, a restart is cheaper
             if err_norm < 0.98 * best:
                 best, since_best = err_norm, 0
-            else:
+            elif not walking:
                 since_best += 1
                 if since_best >= 8:
                     break
             jac = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL)
             # damping shrinks with the error: robust far away, quadratic convergence near
             a = jac @ jac.T + (damping * min(1.0, err_norm) ** 2 + 1e-9) * eye6
-            if err_norm > 10 * tol:
+            if err_norm > 10 * tol or walking:
                 # null-space pull towards the preferred posture (keeps solutions natural or,
                 # with a contorted posture, deliberately not); N z = z - J^T A^-1 J z
                 z = posture_gain * (posture - q)
@@ -314,6 +316,8 @@ class BaxterArm:
         scene: CheckoutScene | None = None,
         tol: float = 1e-4,
         iters: int = 120,
+        posture_gain: float = 0.05,
+        posture_iters: int = 0,
     ) -> np.ndarray:
         """A collision-free configuration holding the item at ``item_pose``.
 
@@ -330,7 +334,8 @@ class BaxterArm:
         best_collides = False
         for k in range(len(guesses) + restarts):
             q0 = guesses[k] if k < len(guesses) else rng.uniform(self.lower, self.upper)
-            q, res = self._dls(target, q0, posture, tol=tol, iters=iters)
+            q, res = self._dls(target, q0, posture, tol=tol, iters=iters, posture_gain=posture_gain,
+                               posture_iters=posture_iters)
             if res < 10 * tol:
                 if not scene.in_collision(q):
                     return q
