@@ -203,6 +203,19 @@ def test_generalization_pretrained_and_oracle(tiny_dataset, tmp_path):
     orc = tr[tr["algorithm"] == "oracle-svm"].groupby(["task_id", "seed"])["top_trajectory_id"]
     assert (orc.nunique() == 1).all()
     assert len(first) == 4 * 3 * 2
+    # the report draws the curves and decides "pre-trained starts higher" from round 1
+    from reports.report import build_report
+
+    rep = build_report(tmp_path / "g")
+    assert (tmp_path / "g" / "figures" / "generalization.png").exists()
+    starts = [v for v in rep.verdicts if v.claim.startswith("TPP pre-trained starts higher")]
+    assert len(starts) == 3
+    for v in starts:
+        kind = v.claim.split("~")[1].split()[0]
+        r1 = df[(df["round"] == 1) & (df["task_id"] == f"m01-cereal~{kind}")]
+        a = r1[r1["algorithm"] == "tpp-pretrained"].groupby("seed")["ndcg3"].mean().mean()
+        b = r1[r1["algorithm"] == "tpp"].groupby("seed")["ndcg3"].mean().mean()
+        assert v.held == (a > b) and v.values["a"] == pytest.approx(a)
 
 
 def test_user_study_counts_and_cross_scores(tiny_dataset, tmp_path):
@@ -222,6 +235,18 @@ def test_user_study_counts_and_cross_scores(tiny_dataset, tmp_path):
             assert c["rounds_played"] == c["satisfied_round"]
     df = read_rounds(tmp_path / "u")
     assert df.groupby(["persona", "task_id"])["round"].max().le(10).all()
+    from reports.report import build_report
+
+    rep = build_report(tmp_path / "u")
+    md = rep.markdown.read_text()
+    assert "User-study analogue" in md
+    for persona, g in cells.groupby("persona"):
+        line = next(ln for ln in md.splitlines() if ln.startswith(f"| {persona} |"))
+        assert f"{g['self_score'].mean():.2f} ({g['self_score'].std(ddof=0):.2f})" in line
+        assert f"{g['n_rerank'].mean():.1f} ({g['n_rerank'].std(ddof=0):.1f})" in line
+    (v,) = [v for v in rep.verdicts if v.claim.startswith("Each user's learned")]
+    cross = [np.mean(list(json.loads(c).values())) for c in cells["cross_scores"]]
+    assert v.held == (cells["self_score"].mean() > np.mean(cross))
 
 
 @pytest.mark.ray
