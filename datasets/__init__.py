@@ -4,6 +4,7 @@ directory) and the ``coactive generate`` pipeline that builds them on Ray.
 Heavy pieces (Ray, the planner) are imported only by :mod:`datasets.build` when it runs.
 """
 
+from datasets.build import GenerateReport, generate
 from datasets.candidates import CandidateSet
 from datasets.dataset import Dataset
 from datasets.schemas import (
@@ -17,6 +18,8 @@ __all__ = [
     "SCHEMA_VERSIONS",
     "CandidateSet",
     "Dataset",
+    "GenerateReport",
+    "generate",
     "schema",
     "table_to_trajectories",
     "trajectories_to_table",

@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -117,6 +118,8 @@ def _generate_results() -> list[BenchResult]:
                 raise RuntimeError(r.summary())
             walls[w], reports[w] = r.wall_s, r
         speedup = walls[1] / walls[2]
+        # Other work on the machine caps any speed-up; say how busy it was.
+        busy = f"load avg {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
         compute = {w: reports[w].wall_s - reports[w].ray_start_s for w in (1, 2)}
         size = f"{len(REDUCED_TASKS)} tasks x {REDUCED_PER_TASK}"
         out = [
@@ -129,6 +132,7 @@ def _generate_results() -> list[BenchResult]:
                 ratio=speedup,
                 target="speed-up >= 1.7x",
                 met=speedup >= 1.7,
+                note=busy,
             ),
             BenchResult(
                 name=f"generate --workers 2 vs 1 ({size}, after Ray start)",

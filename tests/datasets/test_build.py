@@ -246,7 +246,7 @@ def _stop_session(sid: int) -> None:
             os.killpg(sid, sig)
         except ProcessLookupError:
             return
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + 2
         while time.monotonic() < deadline:
             try:
                 os.killpg(sid, 0)
