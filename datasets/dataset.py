@@ -25,7 +25,7 @@ import fcntl
 import json
 import time
 import uuid
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from contextlib import contextmanager
 from datetime import UTC, datetime
 from pathlib import Path
@@ -308,10 +308,10 @@ class Dataset:
 
     def candidate_sets(
         self, task_ids: Iterable[str] | None = None, with_trajectories: bool = False
-    ) -> Iterator[CandidateSet]:
+    ) -> list[CandidateSet]:
         """:meth:`candidate_set` for each of ``task_ids`` (default every task), in order."""
-        for t in self.task_ids() if task_ids is None else list(task_ids):
-            yield self.candidate_set(t, with_trajectories=with_trajectories)
+        ids = self.task_ids() if task_ids is None else list(task_ids)
+        return [self.candidate_set(t, with_trajectories=with_trajectories) for t in ids]
 
     def resolve_media(self, relative: str) -> Path:
         """The absolute path of a media file named relative to the dataset; a path that would
