@@ -37,8 +37,8 @@ MAX_ATTEMPTS = 8
 """Attempts per candidate (each with a fresh child seed) before :class:`PlanningError`."""
 CHECK_STEP = 0.015
 """Radians: the largest joint step between two configurations checked densely."""
-SEGMENT_TIME = 0.03
-"""Seconds: the least time one segment may plan for (see :func:`sample_candidates`)."""
+SEGMENT_CHECKS = 2500
+"""Validity checks one segment's search may spend before the candidate is redrawn."""
 NEAR_X, FAR_X, MAX_Z = 0.42, 0.80, 0.32
 """Limits of the key poses (world x of an around route on the robot's / the far side, item
 centre height): the band where Baxter's arm reaches the item upright (see the catalogue)."""
@@ -208,7 +208,7 @@ class _JointPlanner:
         self.si = si
 
     def plan(self, qa: np.ndarray, qb: np.ndarray, seed: int, time_limit: float, planner: str,
-             shortcut_steps: int = 20) -> np.ndarray:
+             shortcut_steps: int = 20, max_checks: int = 3000) -> np.ndarray:
         ob, og, ou = _ompl()
         if planner not in PLANNERS:
             raise ConfigError(f"planner must be one of {PLANNERS}, got {planner!r}")
@@ -230,11 +230,22 @@ class _JointPlanner:
         if planner == "RRT":
             p.setGoalBias(0.2)
         self.ss.setPlanner(p)
-        status = self.ss.solve(float(time_limit))
+        # Stop on a validity-check budget, not only on the clock: what a search finds within
+        # a number of checks does not depend on how loaded the machine is, so results stay
+        # reproducible; the clock is the caller's hard limit on top.
+        scene = self.scene
+        budget = scene.n_checks + max_checks
+        deadline = time.perf_counter() + time_limit
+        ptc = ob.PlannerTerminationCondition(
+            lambda: scene.n_checks >= budget or time.perf_counter() >= deadline
+        )
+        status = self.ss.solve(ptc)
         if not self.ss.haveExactSolutionPath():
+            why = (f"its time budget of {time_limit:.3g} s" if time.perf_counter() >= deadline
+                   else f"{max_checks} validity checks")
             raise PlanningError(
-                f"task {self.scene.task.task_id}: {planner} found no path between two arm "
-                f"configurations within {time_limit:.3g} s (status: {status})"
+                f"task {scene.task.task_id}: {planner} found no path between two arm "
+                f"configurations within {why} (status: {status})"
             )
         path = self.ss.getSolutionPath()
         if path.getStateCount() > 2:
@@ -458,10 +469,11 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
     chain.append(q_goal)
     pieces = [chain[0][None]]
     for k in range(len(chain) - 1):
-        # a segment that needs more than a tenth of the budget usually joins two IK branches
-        # that no short motion connects: redrawing the candidate is cheaper than waiting
-        left = min(time_limit - (time.perf_counter() - t0), max(SEGMENT_TIME, time_limit / 10))
-        seg = _joint_planner(scene).plan(chain[k], chain[k + 1], derive_seed(seed, "segment", k), left, fam.planner)
+        # a segment that needs more than SEGMENT_CHECKS usually joins two IK branches that no
+        # short motion connects: redrawing the candidate is cheaper than searching on
+        left = time_limit - (time.perf_counter() - t0)
+        seg = _joint_planner(scene).plan(chain[k], chain[k + 1], derive_seed(seed, "segment", k), left,
+                                         fam.planner, max_checks=SEGMENT_CHECKS)
         pieces.append(seg[1:])
     path = np.concatenate(pieces, axis=0)
     length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
