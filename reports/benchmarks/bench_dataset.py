@@ -20,8 +20,13 @@ import numpy as np
 
 from reports.bench import BenchResult
 
-REDUCED_TASKS = ("m01-cereal", "m02-tomatoes", "e01-eggs", "e02-wine", "h01-knife", "h02-scissors")
-REDUCED_PER_TASK = 20
+# Half the paper's tasks at half its candidates: large enough that the work, not Ray's start
+# or each worker's one-off robot-model load (several seconds), dominates the wall time.
+REDUCED_TASKS = (
+    "m01-cereal", "m02-tomatoes", "m03-soda", "e01-eggs", "e02-wine", "e03-milk", "h01-knife",
+    "h02-scissors",
+)
+REDUCED_PER_TASK = 40
 
 
 def _trajectories(n: int, rng: np.random.Generator):
