@@ -26,10 +26,10 @@ Bad input gets a 4xx whose ``detail`` says what was wrong, and changes nothing.
 import gc
 import hashlib
 import hmac
+import itertools
 import json
 import os
 import secrets
-import uuid
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
@@ -39,7 +39,7 @@ from urllib.parse import quote
 import pyarrow.compute as pc
 from fastapi import Depends, FastAPI, HTTPException, Query, Request
 from fastapi.responses import FileResponse, JSONResponse, Response
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from fastapi.security import HTTPBearer
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -125,6 +125,13 @@ class Service:
     pairwise: Assigner
     pair_of: dict[frozenset, tuple[str, str]]
     secret: bytes = field(default_factory=lambda: secrets.token_bytes(32))
+    id_prefix: str = field(default_factory=lambda: secrets.token_hex(8))
+    counter: itertools.count = field(default_factory=itertools.count)
+
+    def new_id(self) -> str:
+        """A new label / event id: this process's random prefix and a counter (cheaper than a
+        uuid4 per request, which reads the system's random source each time)."""
+        return f"h-{self.id_prefix}-{next(self.counter):09d}"
 
     def sign(self, path: str) -> str:
         return hmac.new(self.secret, path.encode(), hashlib.sha256).hexdigest()[:32]
@@ -215,31 +222,34 @@ def create_app(
         lifespan=lifespan,
     )
     app.state.service = svc
-    bearer = HTTPBearer(auto_error=False,
-                        description="A labeller token from `coactive labellers add`")
+    # One dependency per endpoint (a HTTPBearer subclass, so the OpenAPI schema still
+    # declares the bearer scheme): FastAPI's dependency solving costs per level, per request.
+    class TokenAuth(HTTPBearer):
+        def __init__(self, role: Literal["any", "label", "admin"]):
+            super().__init__(auto_error=False, scheme_name="bearer",
+                             description="A labeller token from `coactive labellers add`")
+            self.role = role
 
-    async def who(
-        creds: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)],
-    ) -> Labeller:
-        if creds is None or not creds.credentials:
-            raise HTTPException(401, "missing 'Authorization: Bearer TOKEN' header",
-                                headers={"WWW-Authenticate": "Bearer"})
-        found = svc.registry.authenticate(creds.credentials)
-        if found is None:
-            raise HTTPException(401, "unknown token: ask for one with `coactive labellers add`",
-                                headers={"WWW-Authenticate": "Bearer"})
-        return found
+        async def __call__(self, request: Request) -> Labeller:  # type: ignore[override]
+            scheme, _, token = (request.headers.get("authorization") or "").partition(" ")
+            token = token.strip()
+            if scheme.lower() != "bearer" or not token:
+                raise HTTPException(401, "missing 'Authorization: Bearer TOKEN' header",
+                                    headers={"WWW-Authenticate": "Bearer"})
+            lab = svc.registry.authenticate(token)
+            if lab is None:
+                raise HTTPException(401, "unknown token: ask for one with "
+                                         "`coactive labellers add`",
+                                    headers={"WWW-Authenticate": "Bearer"})
+            if self.role == "label" and not lab.can_label:
+                raise _fail(403, "the --admin-token reads statistics only; "
+                                 "label with a labeller token")
+            if self.role == "admin" and not lab.admin:
+                raise _fail(403, f"labeller {lab.name!r} is not an admin; "
+                                 "/api/stats needs an admin token")
+            return lab
 
-    async def labeller(lab: Annotated[Labeller, Depends(who)]) -> Labeller:
-        if not lab.can_label:
-            raise _fail(403, "the --admin-token reads statistics only; label with a labeller token")
-        return lab
-
-    async def admin(lab: Annotated[Labeller, Depends(who)]) -> Labeller:
-        if not lab.admin:
-            raise _fail(403, f"labeller {lab.name!r} is not an admin; "
-                             "/api/stats needs an admin token")
-        return lab
+    who, labeller, admin = TokenAuth("any"), TokenAuth("label"), TokenAuth("admin")
 
     def clip(tid: str) -> Any:
         c = svc.catalog.by_id.get(tid)
@@ -313,7 +323,7 @@ def create_app(
         """Store a Likert rating; answers once it is durable."""
         c = clip(body.trajectory_id)
         now = utc_now_us()
-        row = {"label_id": f"h-{uuid.uuid4().hex}", "trajectory_id": c.trajectory_id,
+        row = {"label_id": svc.new_id(), "trajectory_id": c.trajectory_id,
                "task_id": c.task_id, "labeller": lab.name, "source": "human",
                "rating": body.rating, "created_at": now, "persona": None, "seed": None}
         await store_judgement(svc.likert, c.trajectory_id, lab.name, "labels", row)
@@ -322,7 +332,7 @@ def create_app(
 
     def event(kind: str, task: str, name: str, shown: str, feedback: str, other: str | None,
               preference: str | None, meta: dict[str, Any]) -> dict[str, Any]:
-        return {"event_id": f"h-{uuid.uuid4().hex}", "task_id": task, "labeller": name,
+        return {"event_id": svc.new_id(), "task_id": task, "labeller": name,
                 "source": "human", "kind": kind, "shown_id": shown, "feedback_id": feedback,
                 "other_id": other, "preference": preference, "created_at": utc_now_us(),
                 "alpha_achieved": None, "xi": None, "meta": json.dumps(meta)}
