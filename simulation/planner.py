@@ -379,7 +379,7 @@ def trajectory_from_waypoints(
 
 
 # ---------------------------------------------------------------------------- endpoints
-_ENDPOINTS: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = {}
+_ENDPOINTS: dict[tuple[Task, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
 def endpoint_configs(task: Task, arm: BaxterArm | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -387,7 +387,7 @@ def endpoint_configs(task: Task, arm: BaxterArm | None = None) -> tuple[np.ndarr
     goal (the same for every candidate: the goal is reached by continuation from the start,
     so both lie on one IK branch). Raises :class:`UnreachablePoseError`."""
     arm = arm if arm is not None else default_arm(task)
-    key = (task.task_id, id(arm))
+    key = (task, id(arm))
     hit = _ENDPOINTS.get(key)
     if hit is not None:
         return hit[0].copy(), hit[1].copy()

@@ -351,16 +351,17 @@ class BaxterArm:
         )
 
 
-_SCENES: dict[tuple[str, int], CheckoutScene] = {}
+_SCENES: dict[tuple[Task, int], CheckoutScene] = {}
 
 
 def scene_for(task: Task, arm: BaxterArm) -> CheckoutScene:
-    """A cached :class:`~simulation.scene.CheckoutScene` for (task, arm)."""
+    """A cached :class:`~simulation.scene.CheckoutScene` for (task, arm); keyed on the task's
+    whole content, so a modified copy with the same id gets its own scene."""
     from simulation.scene import CheckoutScene
 
-    key = (task.task_id, id(arm))
+    key = (task, id(arm))
     sc = _SCENES.get(key)
-    if sc is None or sc.task is not task and sc.task != task:
+    if sc is None or sc.arm is not arm:
         if len(_SCENES) > 128:
             _SCENES.clear()
         sc = CheckoutScene(task, arm)

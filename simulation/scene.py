@@ -11,7 +11,8 @@ Collision pairs checked by :meth:`CheckoutScene.in_collision`:
 - every moving arm link against the counter, objects and person;
 - the item against the counter, objects, person, Baxter's torso/pedestal/head/other arm, and
   the arm's links above the wrist (never the hand or fingers that hold it);
-- the arm's forearm, wrist and hand against Baxter's own torso, pedestal, head and other arm.
+- the arm's lower elbow, forearm, wrist and hand against Baxter's own torso, pedestal, head
+  and other arm.
 """
 
 from __future__ import annotations
@@ -146,8 +147,8 @@ class CheckoutScene:
         pairs += [(item_id, w) for w in world_ids + static_robot]
         wrist_joint = self.arm.gripper_joint_id  # w2: wrist, hand, gripper base, fingers
         pairs += [(item_id, a) for a in moving if gm.geometryObjects[a].parentJoint < wrist_joint]
-        # forearm onwards (w0, w1, w2 children) against the robot's own body
-        pairs += [(a, s) for a in moving if gm.geometryObjects[a].parentJoint >= 5 for s in static_robot]
+        # elbow onwards (e1, w0, w1, w2 children) against the robot's own body
+        pairs += [(a, s) for a in moving if gm.geometryObjects[a].parentJoint >= 4 for s in static_robot]
         for a, b in pairs:
             gm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
         self.geometry_model = gm
