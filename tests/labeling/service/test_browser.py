@@ -67,6 +67,19 @@ def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_p
             pick = page.get_attribute("#ranking button.pick >> nth=1", "data-id")
             page.click("#ranking button.pick >> nth=1")
             page.wait_for_function(STATUS.format("Saved your pick."))
+
+            # side by side: both videos play, in sync; the down-arrow key says "about equal"
+            page.click("button.mode[data-mode=pairwise]")
+            page.wait_for_function(
+                "(() => { const l = document.getElementById('pair-left'),"
+                " r = document.getElementById('pair-right');"
+                " return l.currentTime > 0.3 && r.currentTime > 0.3; })()", timeout=20000)
+            drift = page.evaluate("Math.abs(document.getElementById('pair-left').currentTime"
+                                  " - document.getElementById('pair-right').currentTime)")
+            assert drift < 0.25
+            left = page.evaluate("document.getElementById('pair-left').src")
+            page.keyboard.press("ArrowDown")
+            page.wait_for_function(STATUS.format("Saved your comparison."))
             browser.close()
     finally:
         if server.proc.poll() is None:
@@ -77,6 +90,10 @@ def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_p
         (first, "alice", 4, "human")]
     fb = ds.read_feedback().to_pylist()
     got = [(e["kind"], e["task_id"], e["shown_id"], e["feedback_id"], e["labeller"]) for e in fb]
-    assert got == [
-        ("rerank", first_task, first, pick, "alice")]
+    assert got[0] == ("rerank", first_task, first, pick, "alice")
+    assert len(got) == 2 and got[1][0] == "pairwise" and fb[1]["preference"] == "equal"
+    # the first pair offered: the task's first two trajectories, left and right
+    assert (fb[1]["labeller"], fb[1]["shown_id"], fb[1]["other_id"]) == (
+        "alice", first, task_ids[first_task][1])
+    assert left.split("?")[0].endswith("videos/" + first_task + "/0.webm")
     assert pick == task_ids[first_task][2]  # the second pick button is rank 3
