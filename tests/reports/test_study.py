@@ -259,3 +259,24 @@ def test_ray_gives_the_same_rows_as_in_process(tiny_dataset, tmp_path):
                     tmp_path / "ray")
     assert res.cells_run == 18
     pd.testing.assert_frame_equal(_frame(tmp_path / "local"), _frame(tmp_path / "ray"))
+
+
+def test_cli_study_report_and_view(tiny_dataset, tmp_path, capsys):
+    from coactive.cli import main
+
+    run = tmp_path / "cli"
+    rc = main(["study", "--dataset", str(tiny_dataset), "--out", str(run), "--preset", "table1",
+               "--algorithms", "tpp,geometric", "--seeds", "2", "--rounds", "3", "--noise", "0.2",
+               "--tasks", "e01-eggs", "--workers", "-1", "--report"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "4 cells run (0 already done)" in out and "report.md" in out
+    assert (run / "report.html").exists() and (run / "study.rrd").exists()
+    assert read_study(run)["config"]["noises"] == [0.2]
+    rc = main(["view", "--dataset", str(tiny_dataset), "--trajectory", "e01-eggs/001",
+               "--save", str(tmp_path / "v.rrd")])
+    assert rc == 0 and (tmp_path / "v.rrd").stat().st_size > 0
+    # errors come back as exit code 2 with the message, not a traceback
+    rc = main(["study", "--dataset", str(tiny_dataset), "--out", str(tmp_path / "bad"),
+               "--algorithms", "tpp,svm", "--workers", "-1"])
+    assert rc == 2 and "unknown algorithms ['svm']" in capsys.readouterr().err
