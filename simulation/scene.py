@@ -128,6 +128,8 @@ class CheckoutScene:
         self._item_shape = coal_shape(task.item.shape)
         self._prim_geoms = [coal_shape(p.shape) for p in self.primitives]
         self._prim_tf = [coal.Transform3s(_se3(p.pose).rotation, _se3(p.pose).translation) for p in self.primitives]
+        self._dist_fns = [coal.ComputeDistance(self._item_shape, g) for g in self._prim_geoms]
+        self._dist_cache: tuple[int, np.ndarray, np.ndarray] | None = None
 
         gm = self.arm.collision_model.copy()
         robot_ids = list(range(gm.ngeoms))
@@ -207,11 +209,20 @@ class CheckoutScene:
         return p[:, :3], _quat_to_rot(p[:, 3:])
 
     def _distances(self, poses: np.ndarray, prim_idx: list[int]) -> tuple[np.ndarray, np.ndarray]:
-        """(N,K) signed distances and (N,K,3) vectors (nearest on other minus nearest on item)."""
+        """(N,K) signed distances and (N,K,3) vectors (nearest on other minus nearest on item)
+        to the primitives ``prim_idx``. One coal pass covers every primitive and is reused
+        while the same poses are queried (the features ask several questions of one path)."""
+        dist, vec = self._all_distances(poses)
+        return dist[:, prim_idx], vec[:, prim_idx]
+
+    def _all_distances(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         import coal
 
         pos, rot = self._item_tf(poses)
-        n, k = pos.shape[0], len(prim_idx)
+        key = hash(pos.tobytes() + rot.tobytes())
+        if self._dist_cache is not None and self._dist_cache[0] == key:
+            return self._dist_cache[1], self._dist_cache[2]
+        n, k = pos.shape[0], len(self.primitives)
         dist = np.empty((n, k))
         vec = np.empty((n, k, 3))
         req = coal.DistanceRequest()
@@ -219,12 +230,12 @@ class CheckoutScene:
         res = coal.DistanceResult()
         for i in range(n):
             tf = coal.Transform3s(rot[i], pos[i])
-            for j, pi in enumerate(prim_idx):
+            for j, fn in enumerate(self._dist_fns):
                 res.clear()
-                d = coal.distance(self._item_shape, tf, self._prim_geoms[pi], self._prim_tf[pi], req, res)
-                dist[i, j] = d
+                dist[i, j] = fn(tf, self._prim_tf[j], req, res)
                 # point 1 is on the item, point 2 on the other shape (coal's convention)
                 vec[i, j] = res.getNearestPoint2() - res.getNearestPoint1()
+        self._dist_cache = (key, dist, vec)
         return dist, vec
 
     def _object_idx(self) -> list[int]:
