@@ -104,7 +104,8 @@ class _Segment:
     seq: int
     path: Path
     rows: dict[str, list[dict[str, Any]]] = field(default_factory=lambda: {t: [] for t in TABLES})
-    opened: float = field(default_factory=time.monotonic)
+    first_row_at: float | None = None  # monotonic time of its first row: when it is due
+    size: int = 0  # bytes of complete, fsynced records
 
     @property
     def n_rows(self) -> int:
@@ -253,7 +254,7 @@ class LabelStore:
             if seg.n_rows and (
                 stop
                 or seg.n_rows >= self.flush_rows
-                or time.monotonic() - seg.opened >= self.flush_interval_s
+                or time.monotonic() - (seg.first_row_at or 0.0) >= self.flush_interval_s
             ):
                 self._rotate()
         assert self._fh is not None and self._segment is not None
@@ -269,16 +270,26 @@ class LabelStore:
             json.dumps({"t": t, "r": row}, separators=(",", ":")).encode() + b"\n"
             for t, row, _ in batch
         )
+        seg = self._segment
         try:
-            self._fh.write(data)
+            view = memoryview(data)
+            while view:  # an unbuffered write may be short
+                view = view[self._fh.write(view):]
             os.fsync(self._fh.fileno())
         except OSError as exc:  # nothing of this batch is acknowledged
+            try:  # cut off what did reach the file, so later records follow complete ones
+                os.ftruncate(self._fh.fileno(), seg.size)
+            except OSError:
+                log.exception("could not truncate the label log %s", seg.path)
             for _, _, fut in batch:
                 fut.set_exception(DatasetError(f"could not write the label log: {exc}"))
             return
+        seg.size += len(data)
+        if seg.first_row_at is None:
+            seg.first_row_at = time.monotonic()
         with self._pending_lock:
             for t, row, _ in batch:
-                self._segment.rows[t].append(row)
+                seg.rows[t].append(row)
         self.batches += 1
         self.rows_written += len(batch)
         for _, row, fut in batch:

@@ -177,3 +177,37 @@ def test_closed_store_refuses_rows(dataset):
         st.submit("labels", label(0))
     with pytest.raises(ConfigError):
         LabelStore(dataset, flush_rows=0)
+
+
+def test_a_failed_fsync_acknowledges_nothing_and_leaves_the_log_clean(dataset, monkeypatch,
+                                                                      tmp_path):
+    import os as _os
+
+    from coactive.errors import DatasetError
+    from labeling.service import store as store_mod
+
+    real = _os.fsync
+    fail = {"n": 1}
+
+    def flaky(fd):
+        if fail["n"]:
+            fail["n"] -= 1
+            raise OSError(5, "I/O error")
+        return real(fd)
+
+    st = LabelStore(dataset, flush_interval_s=60).open()
+    monkeypatch.setattr(store_mod.os, "fsync", flaky)
+    try:
+        bad = label(0)
+        with pytest.raises(DatasetError, match="could not write"):
+            st.submit("labels", bad).result(timeout=10)
+        good = st.submit("labels", label(1)).result(timeout=10)
+        image = crash_image(dataset, tmp_path)
+    finally:
+        monkeypatch.setattr(store_mod.os, "fsync", real)
+        st.close()
+    assert ids(dataset) == [good["label_id"]]
+    # the failed batch's bytes were cut off the log: a crash now replays only the good row
+    with LabelStore(image):
+        pass
+    assert ids(image) == [good["label_id"]]
