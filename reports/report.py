@@ -276,8 +276,35 @@ def regret_verdicts(df) -> list[Verdict]:
                 f"Final average regret grows as alpha shrinks (noise {noise0:g})", bool(held),
                 f"{'yes' if held else 'no'}: {text} (95% CI over seeds)",
                 {f"alpha_{a:g}": means[a][0] for a in alphas}))
+        floor = _floor_verdict(tpp)
+        if floor:
+            out.append(floor)
     out.extend(slack_verdicts(lin, "avg_regret", higher_better=False))
     return out
+
+
+def _floor_verdict(tpp) -> Verdict | None:
+    """With slack, REG_T at the last round should track the slack term (1/(alpha T)) sum xi_t
+    across the (alpha, noise) settings: a positive rank correlation over at least 3 of them."""
+    from scipy.stats import spearmanr
+
+    keys = ["alpha", "noise", "task_id", "seed"]
+    g = tpp.sort_values("round").groupby(keys)
+    last = g.tail(1).set_index(keys)
+    alpha = last.index.get_level_values("alpha").to_numpy()
+    term = g["xi"].sum().loc[last.index].to_numpy() / (alpha * last["round"].to_numpy())
+    per = last.assign(term=term).groupby(["alpha", "noise"])[["avg_regret", "term"]].mean()
+    per = per[per.index.get_level_values("noise") > 0]
+    if len(per) < 3 or per["term"].nunique() < 2:
+        return None
+    rho = float(spearmanr(per["avg_regret"], per["term"]).statistic)
+    held = rho > 0
+    pairs = "; ".join(f"alpha {a:g} noise {n:g}: REG_T {r['avg_regret']:.4f}, slack term "
+                      f"{r['term']:.4f}" for (a, n), r in per.iterrows())
+    return Verdict(
+        "With noisy feedback, TPP's final regret tracks the slack term (1/(alpha T)) sum xi_t",
+        bool(held), f"{'yes' if held else 'no'}: Spearman rho {rho:.2f} over {len(per)} "
+                    f"settings ({pairs})", {"rho": rho})
 
 
 def slack_verdicts(df, value: str, higher_better: bool) -> list[Verdict]:
