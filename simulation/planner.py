@@ -88,6 +88,16 @@ class Family:
     lateral: float = 0.0
     """Extra lateral margin of an around route, metres."""
 
+    def __post_init__(self) -> None:
+        if self.route not in ROUTES:
+            raise ConfigError(f"route must be one of {ROUTES}, got {self.route!r}")
+        if self.planner not in PLANNERS:
+            raise ConfigError(f"planner must be one of {PLANNERS}, got {self.planner!r}")
+        if not 0.0 <= self.tilt_deg <= 180.0:
+            raise ConfigError(f"tilt_deg must be within [0, 180], got {self.tilt_deg}")
+        if min(self.clearance, self.wiggle_amp, self.lateral) < 0 or self.wiggle_bumps < 0:
+            raise ConfigError("clearance, wiggle_amp, wiggle_bumps and lateral must be >= 0")
+
     @property
     def high(self) -> bool:
         return self.clearance >= 0.18
@@ -103,7 +113,10 @@ class Family:
 
 
 def draw_family(rng: np.random.Generator) -> Family:
-    """Draw a candidate's family (see the module docstring for the mix)."""
+    """Draw a candidate's family: route over / near / far with probabilities 0.4 / 0.3 / 0.3;
+    high (18-32 cm clearance) or low (2-8 cm) evenly; tilted (20-90 degrees) with probability
+    0.45; ups and downs (5-12 cm, 2-3 bumps) 0.3; a contorted arm 0.25; RRT (else RRTConnect)
+    0.3. Every draw comes from ``rng``, in a fixed order."""
     route = ROUTES[int(rng.choice(3, p=[0.4, 0.3, 0.3]))]
     high = rng.random() < 0.5
     clearance = float(rng.uniform(0.18, 0.32) if high else rng.uniform(0.02, 0.08))
