@@ -20,7 +20,11 @@ def register(subparsers) -> None:
         description="Print the checkout tasks: id, activity type, item and its attributes, "
         "the surrounding objects and theirs, and whether a person stands at the counter.",
     )
-    p.add_argument("--all", action="store_true", help="include the generalisation variants (~object, ~env, ~both)")
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="include the generalisation variants (~object, ~env, ~both)",
+    )
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_tasks)
 
@@ -33,7 +37,9 @@ def register(subparsers) -> None:
     s.add_argument("--task", required=True, help="task id, e.g. h01-knife (see `coactive tasks`)")
     s.add_argument("-n", type=int, default=8, help="number of trajectories (default 8)")
     s.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    s.add_argument("--time-limit", type=float, default=1.0, help="planning seconds per candidate (default 1)")
+    s.add_argument(
+        "--time-limit", type=float, default=1.0, help="planning seconds per candidate (default 1)"
+    )
     s.add_argument("--json", action="store_true", help="print JSON instead of a table")
     s.set_defaults(func=_sample)
 
@@ -56,16 +62,18 @@ def task_rows(include_variants: bool) -> list[dict]:
 
     rows = []
     for t in catalogue(include_variants=include_variants):
-        rows.append({
-            "id": t.task_id,
-            "activity": t.activity,
-            "item": t.item.name,
-            "item_attributes": list(t.item.attributes),
-            "objects": [{"name": o.name, "attributes": list(o.attributes)} for o in t.objects],
-            "person": t.person is not None,
-            "variant_of": t.variant_of,
-            "description": t.description,
-        })
+        rows.append(
+            {
+                "id": t.task_id,
+                "activity": t.activity,
+                "item": t.item.name,
+                "item_attributes": list(t.item.attributes),
+                "objects": [{"name": o.name, "attributes": list(o.attributes)} for o in t.objects],
+                "person": t.person is not None,
+                "variant_of": t.variant_of,
+                "description": t.description,
+            }
+        )
     return rows
 
 
@@ -79,12 +87,23 @@ def _tasks(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     table = Table(title=f"coactive checkout tasks ({len(rows)})")
-    for col in ("id", "activity", "item (attributes)", "surrounding objects (attributes)", "person"):
+    for col in (
+        "id",
+        "activity",
+        "item (attributes)",
+        "surrounding objects (attributes)",
+        "person",
+    ):
         table.add_column(col)
     for r in rows:
         objects = "; ".join(f"{o['name']} ({_attrs(o['attributes'])})" for o in r["objects"]) or "-"
-        table.add_row(r["id"], r["activity"], f"{r['item']} ({_attrs(r['item_attributes'])})", objects,
-                      "yes" if r["person"] else "no")
+        table.add_row(
+            r["id"],
+            r["activity"],
+            f"{r['item']} ({_attrs(r['item_attributes'])})",
+            objects,
+            "yes" if r["person"] else "no",
+        )
     Console(width=160).print(table)
     return 0
 
@@ -110,19 +129,23 @@ def _sample(args: argparse.Namespace) -> int:
     for t in trajs:
         p = t.item_poses
         tilt = np.degrees(np.arccos(np.clip(_quat_to_rot(p[:, 3:])[:, 2, 2], -1, 1)))
-        rows.append({
-            "id": t.trajectory_id,
-            "family": t.family,
-            "planner": t.planner,
-            "seed": t.seed,
-            "waypoints": t.n_waypoints,
-            "duration_s": round(t.duration, 2),
-            "max_tilt_deg": round(float(tilt.max()), 1),
-            "peak_height_m": round(float(p[:, 2].max() - task.counter.top_z), 3),
-            "min_person_m": (round(float(scene.person_distance(p).min()), 3) if task.person else None),
-            "over_objects": bool(scene.objects_below(p).any()) if task.objects else False,
-            "planning_ms": round(1000 * t.meta.get("planning_time_s", 0.0), 1),
-        })
+        rows.append(
+            {
+                "id": t.trajectory_id,
+                "family": t.family,
+                "planner": t.planner,
+                "seed": t.seed,
+                "waypoints": t.n_waypoints,
+                "duration_s": round(t.duration, 2),
+                "max_tilt_deg": round(float(tilt.max()), 1),
+                "peak_height_m": round(float(p[:, 2].max() - task.counter.top_z), 3),
+                "min_person_m": (
+                    round(float(scene.person_distance(p).min()), 3) if task.person else None
+                ),
+                "over_objects": bool(scene.objects_below(p).any()) if task.objects else False,
+                "planning_ms": round(1000 * t.meta.get("planning_time_s", 0.0), 1),
+            }
+        )
     if args.json:
         json.dump(rows, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -130,9 +153,21 @@ def _sample(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"{task.task_id}: {len(trajs)} candidates, seed {args.seed}, {elapsed:.2f} s")
-    cols = ("id", "family", "planner", "waypoints", "duration_s", "max_tilt_deg", "peak_height_m",
-            "min_person_m", "over_objects", "planning_ms")
+    table = Table(
+        title=f"{task.task_id}: {len(trajs)} candidates, seed {args.seed}, {elapsed:.2f} s"
+    )
+    cols = (
+        "id",
+        "family",
+        "planner",
+        "waypoints",
+        "duration_s",
+        "max_tilt_deg",
+        "peak_height_m",
+        "min_person_m",
+        "over_objects",
+        "planning_ms",
+    )
     for c in cols:
         table.add_column(c)
     for r in rows:

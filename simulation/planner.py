@@ -104,7 +104,11 @@ class Family:
 
     @property
     def name(self) -> str:
-        parts = [self.route, "high" if self.high else "low", "tilted" if self.tilt_deg > 10 else "upright"]
+        parts = [
+            self.route,
+            "high" if self.high else "low",
+            "tilted" if self.tilt_deg > 10 else "upright",
+        ]
         if self.wiggle_amp > 0:
             parts.append("wiggly")
         if self.contorted:
@@ -153,7 +157,11 @@ def key_poses(task: Task, fam: Family, rng: np.random.Generator) -> np.ndarray:
     s = np.asarray(task.start.position)
     g = np.asarray(task.goal.position)
     hh = task.item.shape.half_height
-    r_item = float(np.hypot(*task.item.shape.size[:2]) / 2) if task.item.shape.kind == "box" else task.item.shape.size[0]
+    r_item = (
+        float(np.hypot(*task.item.shape.size[:2]) / 2)
+        if task.item.shape.kind == "box"
+        else task.item.shape.size[0]
+    )
     length = float(np.linalg.norm(g - s))
     k = int(np.clip(round(length / 0.09), 6, 10)) + (3 if fam.wiggle_amp > 0 else 0)
     u = np.linspace(0.0, 1.0, k + 2)[1:-1]
@@ -220,8 +228,16 @@ class _JointPlanner:
         si.setup()  # computes the motion-check step from the resolution
         self.si = si
 
-    def plan(self, qa: np.ndarray, qb: np.ndarray, seed: int, time_limit: float, planner: str,
-             shortcut_steps: int = 20, max_checks: int = 3000) -> np.ndarray:
+    def plan(
+        self,
+        qa: np.ndarray,
+        qb: np.ndarray,
+        seed: int,
+        time_limit: float,
+        planner: str,
+        shortcut_steps: int = 20,
+        max_checks: int = 3000,
+    ) -> np.ndarray:
         ob, og, ou = _ompl()
         if planner not in PLANNERS:
             raise ConfigError(f"planner must be one of {PLANNERS}, got {planner!r}")
@@ -254,8 +270,11 @@ class _JointPlanner:
         )
         status = self.ss.solve(ptc)
         if not self.ss.haveExactSolutionPath():
-            why = (f"its time budget of {time_limit:.3g} s" if time.perf_counter() >= deadline
-                   else f"{max_checks} validity checks")
+            why = (
+                f"its time budget of {time_limit:.3g} s"
+                if time.perf_counter() >= deadline
+                else f"{max_checks} validity checks"
+            )
             raise PlanningError(
                 f"task {scene.task.task_id}: {planner} found no path between two arm "
                 f"configurations within {why} (status: {status})"
@@ -265,7 +284,9 @@ class _JointPlanner:
             simp = og.PathSimplifier(self.si)
             simp.reduceVertices(path, shortcut_steps, shortcut_steps)
             simp.partialShortcutPath(path, shortcut_steps, shortcut_steps)
-        out = np.array([[path.getState(i)[j] for j in range(7)] for i in range(path.getStateCount())])
+        out = np.array(
+            [[path.getState(i)[j] for j in range(7)] for i in range(path.getStateCount())]
+        )
         return out
 
 
@@ -304,10 +325,13 @@ def plan_between(
         raise ConfigError(f"q_start and q_goal must be (7,), got {qa.shape} and {qb.shape}")
     for name, q in (("start", qa), ("goal", qb)):
         if np.any(q < arm.lower - 1e-9) or np.any(q > arm.upper + 1e-9):
-            raise PlanningError(f"task {task.task_id}: the {name} configuration is outside the joint limits")
+            raise PlanningError(
+                f"task {task.task_id}: the {name} configuration is outside the joint limits"
+            )
         if scene.in_collision(q):
             raise PlanningError(
-                f"task {task.task_id}: the {name} configuration is in collision: {scene.colliding_pairs(q)}"
+                f"task {task.task_id}: the {name} configuration is in collision: "
+                f"{scene.colliding_pairs(q)}"
             )
     return _joint_planner(scene).plan(qa, qb, rng_seed, time_limit, planner)
 
@@ -443,8 +467,15 @@ def _blend_pose(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
     return np.concatenate([pos, quat / np.linalg.norm(quat)])
 
 
-def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.ndarray,
-                q_goal: np.ndarray, seed: int, time_limit: float) -> tuple[np.ndarray, np.ndarray, Family, dict]:
+def _sample_one(
+    task: Task,
+    arm: BaxterArm,
+    scene: CheckoutScene,
+    q_start: np.ndarray,
+    q_goal: np.ndarray,
+    seed: int,
+    time_limit: float,
+) -> tuple[np.ndarray, np.ndarray, Family, dict]:
     t0 = time.perf_counter()
     checks0 = scene.n_checks
     rng, _ = np_random(seed)
@@ -466,9 +497,18 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
         for blend in (1.0, 0.5):
             target = p if blend == 1.0 else _blend_pose(line[k], p, blend)
             try:
-                q = arm.ik(target, task, rng, seeds=seeds, posture=posture if contort_here else arm.natural,
-                           restarts=1, scene=scene, iters=60, posture_gain=0.3 if contort_here else 0.05,
-                           posture_iters=walk)
+                q = arm.ik(
+                    target,
+                    task,
+                    rng,
+                    seeds=seeds,
+                    posture=posture if contort_here else arm.natural,
+                    restarts=1,
+                    scene=scene,
+                    iters=60,
+                    posture_gain=0.3 if contort_here else 0.05,
+                    posture_iters=walk,
+                )
             except UnreachablePoseError:
                 continue
             chain.append(q)
@@ -477,7 +517,8 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
             skipped += 1
     if skipped > len(poses) // 2:
         raise UnreachablePoseError(
-            f"task {task.task_id}: {skipped} of {len(poses)} key poses of a {fam.name} candidate are unreachable"
+            f"task {task.task_id}: {skipped} of {len(poses)} key poses of a {fam.name} "
+            "candidate are unreachable"
         )
     chain.append(q_goal)
     pieces = [chain[0][None]]
@@ -485,8 +526,14 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
         # a segment that needs more than SEGMENT_CHECKS usually joins two IK branches that no
         # short motion connects: redrawing the candidate is cheaper than searching on
         left = time_limit - (time.perf_counter() - t0)
-        seg = _joint_planner(scene).plan(chain[k], chain[k + 1], derive_seed(seed, "segment", k), left,
-                                         fam.planner, max_checks=SEGMENT_CHECKS)
+        seg = _joint_planner(scene).plan(
+            chain[k],
+            chain[k + 1],
+            derive_seed(seed, "segment", k),
+            left,
+            fam.planner,
+            max_checks=SEGMENT_CHECKS,
+        )
         pieces.append(seg[1:])
     path = np.concatenate(pieces, axis=0)
     length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
@@ -498,7 +545,7 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
     # polyline edge was checked by OMPL's motion validator (0.02 rad steps); one that cuts a
     # corner was not, so it is checked here, densely.
     for i in _corner_segments(path, arc_s):
-        if first_collision(scene, wq[i:i + 2]) is not None:
+        if first_collision(scene, wq[i : i + 2]) is not None:
             raise PlanningError(
                 f"task {task.task_id}: resampled waypoints {i}-{i + 1} are in collision"
             )
@@ -515,8 +562,9 @@ def _sample_one(task: Task, arm: BaxterArm, scene: CheckoutScene, q_start: np.nd
     return wq, times, fam, meta
 
 
-def sample_candidates(task: Task, n: int, seed: int, *, time_limit: float = 1.0,
-                      arm: BaxterArm | None = None) -> list[Trajectory]:
+def sample_candidates(
+    task: Task, n: int, seed: int, *, time_limit: float = 1.0, arm: BaxterArm | None = None
+) -> list[Trajectory]:
     """``n`` diverse, collision-free trajectories from ``task.start`` to ``task.goal``.
 
     Candidate ``i`` is drawn with the child seed ``derive_seed(seed, task_id, i)`` (recorded on
@@ -537,17 +585,32 @@ def sample_candidates(task: Task, n: int, seed: int, *, time_limit: float = 1.0,
     for i in range(n):
         errors: list[str] = []
         for attempt in range(MAX_ATTEMPTS):
-            child = derive_seed(seed, task.task_id, i) if attempt == 0 else derive_seed(seed, task.task_id, i, "retry", attempt)
+            child = (
+                derive_seed(seed, task.task_id, i)
+                if attempt == 0
+                else derive_seed(seed, task.task_id, i, "retry", attempt)
+            )
             try:
-                wq, times, fam, meta = _sample_one(task, arm, scene, q_start, q_goal, child, time_limit)
+                wq, times, fam, meta = _sample_one(
+                    task, arm, scene, q_start, q_goal, child, time_limit
+                )
             except (PlanningError, UnreachablePoseError) as exc:
                 errors.append(str(exc))
                 continue
             meta["attempt"] = attempt
-            out.append(trajectory_from_waypoints(
-                task, wq, times, arm=arm, trajectory_id=f"{task.task_id}/{i:03d}",
-                planner=fam.planner, seed=child, family=fam.name, meta=meta,
-            ))
+            out.append(
+                trajectory_from_waypoints(
+                    task,
+                    wq,
+                    times,
+                    arm=arm,
+                    trajectory_id=f"{task.task_id}/{i:03d}",
+                    planner=fam.planner,
+                    seed=child,
+                    family=fam.name,
+                    meta=meta,
+                )
+            )
             break
         else:
             raise PlanningError(

@@ -89,7 +89,9 @@ class ArmFrames:
             if a.shape != (n, 3):
                 raise ConfigError(f"ArmFrames.{name} must be ({n}, 3), got {a.shape}")
         if self.gripper_rotation.shape != (n, 3, 3):
-            raise ConfigError(f"gripper_rotation must be ({n}, 3, 3), got {self.gripper_rotation.shape}")
+            raise ConfigError(
+                f"gripper_rotation must be ({n}, 3, 3), got {self.gripper_rotation.shape}"
+            )
 
 
 @dataclass(frozen=True)
@@ -107,7 +109,9 @@ def _load(side: str) -> _Loaded:
     from simulation.assets import baxter_urdf, share_dir
 
     full, coll, _vis = pin.buildModelsFromUrdf(
-        str(baxter_urdf()), package_dirs=[str(share_dir())], geometry_types=[pin.COLLISION, pin.VISUAL]
+        str(baxter_urdf()),
+        package_dirs=[str(share_dir())],
+        geometry_types=[pin.COLLISION, pin.VISUAL],
     )
     q_ref = pin.neutral(full)
     locked = []
@@ -334,8 +338,15 @@ class BaxterArm:
         best_collides = False
         for k in range(len(guesses) + restarts):
             q0 = guesses[k] if k < len(guesses) else rng.uniform(self.lower, self.upper)
-            q, res = self._dls(target, q0, posture, tol=tol, iters=iters, posture_gain=posture_gain,
-                               posture_iters=posture_iters)
+            q, res = self._dls(
+                target,
+                q0,
+                posture,
+                tol=tol,
+                iters=iters,
+                posture_gain=posture_gain,
+                posture_iters=posture_iters,
+            )
             if res < 10 * tol:
                 if not scene.in_collision(q):
                     return q

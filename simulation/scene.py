@@ -51,8 +51,16 @@ def person_parts(person: Person) -> list[Primitive]:
     hip, shoulder = z0 + 0.50 * h, z0 + 0.82 * h
     head_r = 0.11 * h / 1.75
     parts = [
-        ("legs", Shape("capsule", (0.75 * r, max(hip - z0 - 1.5 * r, 0.05))), (x, y, (z0 + hip) / 2)),
-        ("torso", Shape("capsule", (r, max(shoulder - hip - r, 0.05))), (x, y, (hip + shoulder) / 2)),
+        (
+            "legs",
+            Shape("capsule", (0.75 * r, max(hip - z0 - 1.5 * r, 0.05))),
+            (x, y, (z0 + hip) / 2),
+        ),
+        (
+            "torso",
+            Shape("capsule", (r, max(shoulder - hip - r, 0.05))),
+            (x, y, (hip + shoulder) / 2),
+        ),
         ("head", Shape("capsule", (head_r, 0.04)), (x, y, z0 + h - head_r - 0.02)),
     ]
     return [Primitive(f"person/{n}", s, Pose(p), "person") for n, s, p in parts]
@@ -87,7 +95,9 @@ def coal_shape(shape: Shape):
 def _se3(pose: Pose):
     import pinocchio as pin
 
-    return pin.SE3(_quat_to_rot(np.asarray(pose.quaternion)), np.asarray(pose.position, dtype=float))
+    return pin.SE3(
+        _quat_to_rot(np.asarray(pose.quaternion)), np.asarray(pose.position, dtype=float)
+    )
 
 
 def _footprint_radius(shape: Shape) -> float:
@@ -121,13 +131,18 @@ class CheckoutScene:
         self.task = task
         self.arm = arm if arm is not None else BaxterArm(task.arm)
         if self.arm.side != task.arm:
-            raise ConfigError(f"task {task.task_id} uses the {task.arm} arm, got a {self.arm.side} arm")
+            raise ConfigError(
+                f"task {task.task_id} uses the {task.arm} arm, got a {self.arm.side} arm"
+            )
         self.primitives = world_primitives(task)
         self._objects = [p for p in self.primitives if p.role == "object"]
         self._person = [p for p in self.primitives if p.role == "person"]
         self._item_shape = coal_shape(task.item.shape)
         self._prim_geoms = [coal_shape(p.shape) for p in self.primitives]
-        self._prim_tf = [coal.Transform3s(_se3(p.pose).rotation, _se3(p.pose).translation) for p in self.primitives]
+        self._prim_tf = [
+            coal.Transform3s(_se3(p.pose).rotation, _se3(p.pose).translation)
+            for p in self.primitives
+        ]
         self._dist_fns = [coal.ComputeDistance(self._item_shape, g) for g in self._prim_geoms]
         self._dist_cache: tuple[int, np.ndarray, np.ndarray] | None = None
 
@@ -137,7 +152,11 @@ class CheckoutScene:
         static_robot = [i for i in robot_ids if gm.geometryObjects[i].parentJoint == 0]
         world_ids = []
         for prim, geom in zip(self.primitives, self._prim_geoms, strict=True):
-            world_ids.append(gm.addGeometryObject(pin.GeometryObject(f"world/{prim.name}", 0, _se3(prim.pose), geom)))
+            world_ids.append(
+                gm.addGeometryObject(
+                    pin.GeometryObject(f"world/{prim.name}", 0, _se3(prim.pose), geom)
+                )
+            )
         r_gi, t_gi = self.arm.grasp(task)
         gframe = self.arm.model.frames[self.arm.gripper_frame_id]
         item_in_joint = gframe.placement * pin.SE3(r_gi, t_gi)
@@ -150,7 +169,9 @@ class CheckoutScene:
         wrist_joint = self.arm.gripper_joint_id  # w2: wrist, hand, gripper base, fingers
         pairs += [(item_id, a) for a in moving if gm.geometryObjects[a].parentJoint < wrist_joint]
         # elbow onwards (e1, w0, w1, w2 children) against the robot's own body
-        pairs += [(a, s) for a in moving if gm.geometryObjects[a].parentJoint >= 4 for s in static_robot]
+        pairs += [
+            (a, s) for a in moving if gm.geometryObjects[a].parentJoint >= 4 for s in static_robot
+        ]
         for a, b in pairs:
             gm.addCollisionPair(pin.CollisionPair(min(a, b), max(a, b)))
         self.geometry_model = gm
@@ -173,7 +194,9 @@ class CheckoutScene:
         import pinocchio as pin
 
         self.n_checks += 1
-        return bool(pin.computeCollisions(self.arm.model, self._pin_data, self._broadphase, q, True))
+        return bool(
+            pin.computeCollisions(self.arm.model, self._pin_data, self._broadphase, q, True)
+        )
 
     def in_collision_pairwise(self, q: np.ndarray) -> bool:
         """:meth:`in_collision` without the broad phase: every pair through the narrow phase."""
@@ -181,8 +204,12 @@ class CheckoutScene:
 
         return bool(
             pin.computeCollisions(
-                self.arm.model, self._pin_data, self.geometry_model, self.geometry_data,
-                np.asarray(q, dtype=np.float64), True,
+                self.arm.model,
+                self._pin_data,
+                self.geometry_model,
+                self.geometry_data,
+                np.asarray(q, dtype=np.float64),
+                True,
             )
         )
 
@@ -190,8 +217,14 @@ class CheckoutScene:
         """Names of every pair in contact at ``q`` (for error messages and debugging)."""
         import pinocchio as pin
 
-        pin.computeCollisions(self.arm.model, self._pin_data, self.geometry_model, self.geometry_data,
-                              np.asarray(q, dtype=np.float64), False)
+        pin.computeCollisions(
+            self.arm.model,
+            self._pin_data,
+            self.geometry_model,
+            self.geometry_data,
+            np.asarray(q, dtype=np.float64),
+            False,
+        )
         out = []
         for k, cp in enumerate(self.geometry_model.collisionPairs):
             if self.geometry_data.collisionResults[k].isCollision():
@@ -270,7 +303,9 @@ class CheckoutScene:
             local = (pos - np.asarray(o.pose.position)) @ rot  # world -> object frame
             if o.shape.kind == "box":
                 hx, hy = o.shape.size[0] / 2, o.shape.size[1] / 2
-                out[:, k] = (np.abs(local[:, 0]) <= hx + r_item) & (np.abs(local[:, 1]) <= hy + r_item)
+                out[:, k] = (np.abs(local[:, 0]) <= hx + r_item) & (
+                    np.abs(local[:, 1]) <= hy + r_item
+                )
             else:
                 out[:, k] = np.hypot(local[:, 0], local[:, 1]) <= o.shape.size[0] + r_item
         return out
@@ -342,4 +377,11 @@ class CheckoutScene:
         return tuple(o.name for o in self.task.objects)
 
 
-__all__ = ["HORIZON", "CheckoutScene", "Primitive", "coal_shape", "person_parts", "world_primitives"]
+__all__ = [
+    "HORIZON",
+    "CheckoutScene",
+    "Primitive",
+    "coal_shape",
+    "person_parts",
+    "world_primitives",
+]

@@ -14,8 +14,13 @@ from simulation.catalogue import BASE_TASKS, catalogue
 
 
 def test_help_lists_the_jobs():
-    out = subprocess.run([sys.executable, "-m", "coactive.cli", "--help"], capture_output=True,
-                         text=True, timeout=60, check=True).stdout
+    out = subprocess.run(
+        [sys.executable, "-m", "coactive.cli", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout
     for job in ("tasks", "sample"):
         assert job in out
 

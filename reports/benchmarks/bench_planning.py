@@ -73,13 +73,19 @@ def run() -> list[BenchResult]:
     return [
         BenchResult(
             name=f"candidates sampled, {len(tasks)} tasks x {PER_TASK}, one core",
-            value=rate, unit="traj/s",
+            value=rate,
+            unit="traj/s",
             note=f"{1000 / rate:.1f} ms CPU each incl. retries; wall {1000 * wall / n:.1f} ms",
         ),
         BenchResult(
             name="planning among the task's obstacles vs free space (same queries)",
-            value=t_real, unit="CPU s", baseline_name="free space", baseline_value=t_free,
-            ratio=ratio, target="ratio <= 5", met=ratio <= 5.0,
+            value=t_real,
+            unit="CPU s",
+            baseline_name="free space",
+            baseline_value=t_free,
+            ratio=ratio,
+            target="ratio <= 5",
+            met=ratio <= 5.0,
             note=f"{ok_real}/{ok_free} succeeded, {c_real}/{c_free} validity checks",
         ),
         BenchResult(name="peak memory", value=peak_rss_mib(), unit="MiB"),

@@ -32,7 +32,9 @@ def test_variants_say_what_they_vary():
         assert env.item == base.item
         assert [o.pose for o in env.objects] != [o.pose for o in base.objects]
         assert env.start != base.start
-        assert both.item == obj.item and [o.pose for o in both.objects] == [o.pose for o in env.objects]
+        assert both.item == obj.item and [o.pose for o in both.objects] == [
+            o.pose for o in env.objects
+        ]
         assert all(v.variant_of == base.task_id for v in (obj, env, both))
     assert select_tasks("all") == allt and select_tasks(None) == BASE_TASKS
 
@@ -56,11 +58,21 @@ def test_layout_leaves_room(task):
     for i in range(len(boxes)):
         for j in range(i + 1, len(boxes)):
             a, b = boxes[i], boxes[j]
-            overlap = a[0] < b[1] + 0.015 and b[0] < a[1] + 0.015 and a[2] < b[3] + 0.015 and b[2] < a[3] + 0.015
+            overlap = (
+                a[0] < b[1] + 0.015
+                and b[0] < a[1] + 0.015
+                and a[2] < b[3] + 0.015
+                and b[2] < a[3] + 0.015
+            )
             assert not overlap, f"objects {i} and {j} are closer than 1.5 cm"
     for pose in (task.start, task.goal):
         item = _footprint(task.item.shape, pose.position)
         for o, f in zip(task.objects, boxes, strict=True):
-            clear = item[1] + 0.02 <= f[0] or f[1] + 0.02 <= item[0] or item[3] + 0.02 <= f[2] or f[3] + 0.02 <= item[2]
+            clear = (
+                item[1] + 0.02 <= f[0]
+                or f[1] + 0.02 <= item[0]
+                or item[3] + 0.02 <= f[2]
+                or f[3] + 0.02 <= item[2]
+            )
             assert clear, f"{o.name} within 2 cm of the item at {pose.position}"
         assert pose.position[2] - task.item.shape.half_height > c.top_z  # lifted off the counter

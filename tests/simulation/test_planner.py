@@ -157,7 +157,9 @@ def test_candidates_have_the_documented_shape(sampled):
             assert 3.0 <= tr.duration <= 6.0
             assert tr.family
             assert tr.meta["planning_time_s"] > 0
-            expected = {derive_seed(SEED, tid, i)} | {derive_seed(SEED, tid, i, "retry", a) for a in range(1, 8)}
+            expected = {derive_seed(SEED, tid, i)} | {
+                derive_seed(SEED, tid, i, "retry", a) for a in range(1, 8)
+            }
             assert tr.seed in expected
 
 
@@ -229,7 +231,9 @@ def test_same_seed_same_trajectories_in_a_fresh_process(sampled):
         trajs = sample_candidates(get_task({tid!r}), 3, {SEED})
         json.dump([t.waypoints.tolist() for t in trajs], sys.stdout)
     """)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
     fresh = json.loads(out.stdout)
     for a, b in zip(sampled[tid][:3], fresh, strict=True):
         np.testing.assert_array_equal(a.waypoints, np.asarray(b))
@@ -264,7 +268,9 @@ def test_plan_between_and_trajectory_from_waypoints_round_trip():
     np.testing.assert_array_equal(path[0], q_start)
     np.testing.assert_array_equal(path[-1], q_goal)
     q, t = retime(path, 30, 4.0)
-    tr = trajectory_from_waypoints(task, q, t, trajectory_id="h02-scissors/zg-test", planner="zerog")
+    tr = trajectory_from_waypoints(
+        task, q, t, trajectory_id="h02-scissors/zg-test", planner="zerog"
+    )
     assert tr.n_waypoints == 30 and tr.duration == 4.0
     np.testing.assert_allclose(tr.item_poses, arm.item_poses(q, task))
 

@@ -54,7 +54,9 @@ def test_fk_landmarks_follow_the_chain(arm, rng):
     assert np.all((upper > 0.25) & (upper < 0.7))
     assert 0.3 < hand[0] < 0.45
     rot = fr.gripper_rotation
-    np.testing.assert_allclose(rot @ np.transpose(rot, (0, 2, 1)), np.broadcast_to(np.eye(3), rot.shape), atol=1e-9)
+    np.testing.assert_allclose(
+        rot @ np.transpose(rot, (0, 2, 1)), np.broadcast_to(np.eye(3), rot.shape), atol=1e-9
+    )
     single = arm.fk(q[0])
     np.testing.assert_allclose(single.gripper[0], fr.gripper[0])
     with pytest.raises(ConfigError, match="7"):

@@ -27,11 +27,24 @@ def arm() -> BaxterArm:
 def _toy_task(person: Person | None = None) -> Task:
     """A sphere item (r = 0.05) and two objects: a 0.2 x 0.2 x 0.1 box centred at (0.6, 0.2) and
     a cylinder (r = 0.04, h = 0.3) at (0.6, -0.2)."""
-    box = SceneObject("box", Shape("box", (0.2, 0.2, 0.1)), Pose((0.6, 0.2, TOP + 0.05)), ("fragile",))
-    cyl = SceneObject("cyl", Shape("cylinder", (0.04, 0.3)), Pose((0.6, -0.2, TOP + 0.15)), ("hot", "liquid"))
+    box = SceneObject(
+        "box", Shape("box", (0.2, 0.2, 0.1)), Pose((0.6, 0.2, TOP + 0.05)), ("fragile",)
+    )
+    cyl = SceneObject(
+        "cyl", Shape("cylinder", (0.04, 0.3)), Pose((0.6, -0.2, TOP + 0.15)), ("hot", "liquid")
+    )
     item = Item("ball", Shape("sphere", (0.05,)), ("heavy",))
-    return Task("toy", "human" if person else "environment", "toy", item,
-                Pose((0.6, 0.5, TOP + 0.07)), Pose((0.6, -0.5, TOP + 0.07)), (box, cyl), person, COUNTER)
+    return Task(
+        "toy",
+        "human" if person else "environment",
+        "toy",
+        item,
+        Pose((0.6, 0.5, TOP + 0.07)),
+        Pose((0.6, -0.5, TOP + 0.07)),
+        (box, cyl),
+        person,
+        COUNTER,
+    )
 
 
 def _at(x, y, z):
@@ -117,8 +130,10 @@ def test_broad_phase_agrees_with_checking_every_pair(arm, rng):
     task = get_task("h03-soup")
     sc = CheckoutScene(task, arm)
     q_start, q_goal = endpoint_configs(task, arm)
-    qs = [np.clip(q_start + (q_goal - q_start) * a + rng.normal(0, 0.4, 7), arm.lower, arm.upper)
-          for a in rng.random(400)]
+    qs = [
+        np.clip(q_start + (q_goal - q_start) * a + rng.normal(0, 0.4, 7), arm.lower, arm.upper)
+        for a in rng.random(400)
+    ]
     fast = np.array([sc.in_collision(q) for q in qs])
     slow = np.array([sc.in_collision_pairwise(q) for q in qs])
     assert 0.1 < fast.mean() < 0.9  # the sample mixes free and colliding configurations
