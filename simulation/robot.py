@@ -108,10 +108,10 @@ def _load(side: str) -> _Loaded:
 
     from simulation.assets import baxter_urdf, share_dir
 
-    full, coll, _vis = pin.buildModelsFromUrdf(
-        str(baxter_urdf()),
-        package_dirs=[str(share_dir())],
-        geometry_types=[pin.COLLISION, pin.VISUAL],
+    # collision geometry only: the visual DAE meshes would take 40x longer to load (1.7 s
+    # against 0.04 s here), and every Ray worker pays the load once
+    full, coll = pin.buildModelsFromUrdf(
+        str(baxter_urdf()), package_dirs=[str(share_dir())], geometry_types=pin.COLLISION
     )
     q_ref = pin.neutral(full)
     locked = []
