@@ -311,7 +311,9 @@ def generate(
     if len(set(task_ids)) != len(task_ids):
         raise ConfigError(f"task list names a task twice: {task_ids}")
 
-    ds = Dataset.create(out, generation={"seed": seed, "per_task": per_task})
+    # What makes the data: a directory built by other code or parameters refuses to mix.
+    generation = {"seed": seed, "per_task": per_task, "sampler": sampler, "featurizer": featurizer}
+    ds = Dataset.create(out, generation=generation)
     skipped = tuple(t for t in task_ids if _complete(ds, t, render))
     todo = [t for t in task_ids if t not in skipped]
     done: list[str] = []

@@ -96,7 +96,7 @@ def test_generate_builds_readable_candidate_sets(reference):
         assert all(i.startswith(f"{cs.task_id}/") for i in cs.trajectory_ids)
     status = ds.task_status()
     assert all(status[t]["status"] == "done" and status[t]["n_candidates"] == N for t in TASKS)
-    assert ds.generation == {"seed": 7, "per_task": N}
+    assert ds.generation == {"seed": 7, "per_task": N, "sampler": SAMPLER, "featurizer": FEATURIZER}
 
 
 def test_same_seed_same_dataset_and_resume_skips(reference, tmp_path):
@@ -125,6 +125,8 @@ def test_different_seed_differs_and_refuses_to_mix(reference, tmp_path):
         generate(reference, **{**KW, "seed": 8})
     with pytest.raises(DatasetError, match="per_task"):
         generate(reference, **{**KW, "per_task": N + 1})
+    with pytest.raises(DatasetError, match="sampler"):
+        generate(reference, **{**KW, "sampler": "tests.datasets.fakes:sample_candidates"})
 
 
 def test_failing_task_is_retried_then_reported_by_name(reference, tmp_path, monkeypatch):
@@ -218,7 +220,7 @@ def test_killed_run_resumes_to_the_same_dataset(reference, tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     assert len(done) < len(TASKS), "the run finished before the kill; nothing was tested"
-    report = generate(out, **KW)
+    report = generate(out, **{**KW, "sampler": SLOW_SAMPLER})
     assert set(report.skipped) >= set(done) and report.ok
     assert_same(reference, out)
 
