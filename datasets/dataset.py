@@ -156,7 +156,8 @@ class Dataset:
             if old is None:
                 m["generation"] = generation
                 return
-            diff = {k: (old.get(k), v) for k, v in generation.items() if old.get(k) != v}
+            # A parameter the manifest does not record (an older manifest) is adopted.
+            diff = {k: (old[k], v) for k, v in generation.items() if k in old and old[k] != v}
             if diff:
                 what = ", ".join(
                     f"{k}={a!r} (this run: {b!r})" for k, (a, b) in sorted(diff.items())
@@ -165,6 +166,7 @@ class Dataset:
                     f"{self.path} was generated with {what}; mixing parameters would give an "
                     "inconsistent dataset: use the same parameters to resume, or another --out"
                 )
+            m["generation"] = {**old, **generation}
 
         self._update(claim)
 

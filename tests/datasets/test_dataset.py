@@ -174,3 +174,10 @@ def test_manifest_version_and_generation_checks(filled):
     (filled.path / MANIFEST).write_text(json.dumps(m))
     with pytest.raises(SchemaVersionError, match="'features'.*7.*expected 1"):
         Dataset(filled.path)
+
+
+def test_generation_parameters_not_recorded_are_adopted(filled):
+    Dataset.create(filled.path, generation={"seed": 3, "per_task": 4, "sampler": "x:y"})
+    assert Dataset(filled.path).generation == {"seed": 3, "per_task": 4, "sampler": "x:y"}
+    with pytest.raises(DatasetError, match="sampler='x:y'"):
+        Dataset.create(filled.path, generation={"seed": 3, "sampler": "z:w"})
