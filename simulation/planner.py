@@ -8,12 +8,16 @@ axis in the middle of the motion), ups and downs (a wiggle on the height), and t
 posture (natural, or a contorted IK branch). The family becomes a chain of item key poses;
 inverse kinematics turns them into joint configurations (each seeded by the previous one, so
 the arm stays on one branch); OMPL (RRTConnect, or RRT) plans every segment in the arm's 7-D
-joint space with the scene's collision check as validity checker; the joint path is
-time-parameterised with a minimum-jerk profile and verified densely before it is returned.
+joint space with the scene's collision check as validity checker (the straight motion is
+tried first with OMPL's motion validator); the joint path is resampled to 40-60 waypoints,
+time-parameterised with a minimum-jerk profile over 3-6 s, and checked densely where a
+resampled step leaves the checked polyline (a cut corner) before it is returned.
 
-Determinism: OMPL's global seed is set (``ou.RNG.setSeed``) before every planner is built,
-and only iteration-bounded path simplification is used, so the same seed gives the same
-trajectories in a fresh process and in a reused one.
+Determinism: OMPL's global seed is set (``ou.RNG.setSeed``) before every planner is built, a
+segment's search stops on a validity-check budget rather than on the clock, and only
+iteration-bounded path simplification is used, so the same seed gives the same trajectories
+in a fresh process and in a reused one, on a loaded machine as on an idle one. (The
+``time_limit`` clock is a hard limit on top; only a candidate that runs into it is redrawn.)
 """
 
 from __future__ import annotations
