@@ -496,9 +496,9 @@ def _sample_one(
         seeds = [q]
         # the first contorted pose walks far along the null space; later ones keep the pull
         walk = (40 if k == mid.start else 8) if contort_here else 0
-        # an unreachable key pose is pulled halfway to the straight start-goal line (tilt
-        # halved too) and, failing that, left out: the planner joins its neighbours
-        for blend in (1.0, 0.5):
+        # an unreachable key pose is pulled towards the straight start-goal line (its tilt
+        # shrinking with it) and, failing that, left out: the planner joins its neighbours
+        for blend in (1.0, 0.6, 0.3):
             target = p if blend == 1.0 else _blend_pose(line[k], p, blend)
             try:
                 q = arm.ik(
