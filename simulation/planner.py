@@ -507,7 +507,7 @@ def _sample_one(
                     rng,
                     seeds=seeds,
                     posture=posture if contort_here else arm.natural,
-                    restarts=1,
+                    restarts=0,
                     scene=scene,
                     iters=60,
                     posture_gain=0.3 if contort_here else 0.05,

@@ -289,7 +289,7 @@ class BaxterArm:
                 best, since_best = err_norm, 0
             elif not walking:
                 since_best += 1
-                if since_best >= 8:
+                if since_best >= 5:
                     break
             jac = pin.computeFrameJacobian(m, d, q, fid, pin.LOCAL)
             # damping shrinks with the error: robust far away, quadratic convergence near

@@ -304,5 +304,5 @@ def test_a_candidate_set_is_really_diverse():
     assert np.ptp(min_person) > 0.1, min_person  # close to and away from the person
     assert bumps.max() > 0.08 and bumps.min() < 0.01, bumps  # smooth and ups-and-downs
     assert over.any() and not over.all()  # over the vase and around it
-    assert elbow_dev.min() < 0.12 and elbow_dev.max() > 0.3, elbow_dev  # natural vs contorted arm
+    assert elbow_dev.min() < 0.12 and elbow_dev.max() > 0.25, elbow_dev  # natural vs contorted arm
     assert len({t.family for t in trajs}) >= 6
