@@ -424,12 +424,14 @@ def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyCo
 
     ds = Dataset(dataset_dir)
     if "zerog" in config.feedback:
-        try:
-            import labeling.zerog  # noqa: F401
-        except ModuleNotFoundError as exc:
+        try:  # the zero-G editor needs the Baxter model and OMPL
+            from labeling.feedback import ZeroGEditor  # noqa: F401
+            import simulation.planner  # noqa: F401
+        except ImportError as exc:
             raise ConfigError(
-                f"feedback {config.feedback!r} needs the zero-G editor (labeling.zerog), which "
-                f"this installation lacks ({exc}); use --feedback rerank") from None
+                f"feedback {config.feedback!r} needs the zero-G editor "
+                f"(labeling.feedback.ZeroGEditor and the planner), which this installation "
+                f"lacks ({exc}); use --feedback rerank") from None
     test, base = study_tasks(config, ds)
     needs_pretrain = any(a in PRETRAINED for a in config.algorithms)
     train_ids: dict[str, tuple[str, ...]] = {}
