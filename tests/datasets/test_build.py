@@ -15,12 +15,14 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow as pa
 import pytest
 
 from coactive.errors import DatasetError
 from datasets import Dataset
 from datasets.build import FAIL_ENV, generate
+from datasets.schemas import table_to_phi
 
 REPO = Path(__file__).resolve().parents[2]
 TASKS = ["m01-cereal", "e01-eggs", "h01-knife"]
@@ -55,16 +57,26 @@ def content(path: Path) -> dict[str, pa.Table]:
     return out
 
 
+# coal's distance queries warm-start from the previous query in a process, so features agree
+# across worker histories to ~1e-11, not bit for bit; the trajectories agree exactly.
+PHI_ATOL = 1e-9
+
+
 def assert_same(a: Path, b: Path) -> None:
     ca, cb = content(a), content(b)
     for table in ca:
-        assert ca[table].num_rows == len(TASKS) * N
-        if not ca[table].equals(cb[table]):
-            diff = [
-                c
-                for c in ca[table].column_names
-                if not ca[table].column(c).equals(cb[table].column(c))
-            ]
+        ta, tb = ca[table], cb[table]
+        assert ta.num_rows == len(TASKS) * N
+        if table == "features":
+            assert ta.select(["trajectory_id", "task_id"]).equals(
+                tb.select(["trajectory_id", "task_id"])
+            )
+            _, pa_ = table_to_phi(ta)
+            _, pb_ = table_to_phi(tb)
+            err = float(np.abs(pa_ - pb_).max())
+            assert err <= PHI_ATOL, f"features differ by {err:.3g} between {a} and {b}"
+        elif not ta.equals(tb):
+            diff = [c for c in ta.column_names if not ta.column(c).equals(tb.column(c))]
             pytest.fail(f"{table} differs between {a} and {b} in columns {diff}")
 
 
@@ -372,9 +384,15 @@ def test_render_adds_videos_to_an_existing_dataset(local_ray, tmp_path):
 def test_all_tasks_includes_variants(local_ray, tmp_path):
     from simulation.catalogue import catalogue
 
-    report = generate(tmp_path / "all", tasks="all", per_task=1, seed=1, progress=False,
-                      sampler="tests.datasets.fakes:sample_candidates",
-                      featurizer="tests.datasets.fakes:featurize")
+    report = generate(
+        tmp_path / "all",
+        tasks="all",
+        per_task=1,
+        seed=1,
+        progress=False,
+        sampler="tests.datasets.fakes:sample_candidates",
+        featurizer="tests.datasets.fakes:featurize",
+    )
     assert report.ok
     ds = Dataset(tmp_path / "all")
     assert ds.task_ids() == [t.task_id for t in catalogue(include_variants=True)]
