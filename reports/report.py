@@ -693,7 +693,13 @@ def build_report(run: str | Path) -> Report:
                                "self", "cross"], rows))]
     if "C" in cells and cells["C"].notna().any():
         cs = cells[cells["C"].notna()].groupby(["algorithm", "C"]).size()
-        blocks += [("h2", "MMP-online's C, chosen in hindsight per cell"),
+        how = study.get("config", {}).get("mmp_c_selection", "cell")
+        blocks += [("h2", "MMP-online's C, chosen in hindsight"),
+                   ("p", "One C per setting, the grid value with the best result over all of "
+                         "the study's tasks and seeds (the paper's choice in hindsight)."
+                    if how == "study" else
+                    "The best C for each task and seed on its own (favours MMP-online more "
+                    "than the paper's single choice in hindsight)."),
                    ("list", [f"{a}: C = {c:g} in {n} cells" for (a, c), n in cs.items()])]
     md, page = _render(blocks)
     atomic_write_bytes(run / "report.md", md.encode())

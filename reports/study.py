@@ -125,7 +125,12 @@ class StudyConfig:
     until_satisfied: bool = False
     """End a cell at the first round the user is satisfied with the top trajectory."""
     mmp_c_grid: tuple[float, ...] = DEFAULT_MMP_C_GRID
-    """MMP-online's C, chosen per cell in hindsight from this grid (as the paper favours it)."""
+    """MMP-online's C, chosen in hindsight from this grid (as the paper does, to favour it)."""
+    mmp_c_selection: str = "study"
+    """``study``: one C per MMP algorithm and setting (user, persona, alpha, noise, feedback),
+    the grid value with the best result over all of the study's tasks and seeds -- the paper's
+    "C chosen in hindsight". ``cell``: the best C for each task and seed on its own, which
+    favours MMP-online further (a best-of-grid pick on each cell's noise)."""
     workers: int = 0
     """Ray CPUs for a local instance (0: all cores); -1 runs in this process without Ray."""
     ray_address: str | None = None
@@ -166,6 +171,9 @@ class StudyConfig:
             raise ConfigError(f"noises must be finite and >= 0, got {self.noises}")
         if not self.mmp_c_grid or any(c <= 0 for c in self.mmp_c_grid):
             raise ConfigError(f"mmp_c_grid must be positive numbers, got {self.mmp_c_grid}")
+        if self.mmp_c_selection not in ("study", "cell"):
+            raise ConfigError(
+                f"mmp_c_selection must be 'study' or 'cell', got {self.mmp_c_selection!r}")
         for name, low in (("rounds", 1), ("seeds", 1), ("seed", 0), ("max_tasks", 0),
                           ("subsample", 0), ("batch_size", 0), ("workers", -1),
                           ("pretrain_rounds", 0)):
@@ -270,6 +278,10 @@ class Cell:
     """The task (a variant id in the generalisation study)."""
     seed: int
     """The cell's seed (the ``seed`` column)."""
+    c: float | None = None
+    """MMP-online's C when the study picks C in hindsight over the whole study: each grid
+    value is a cell of its own (``RUN/mmp-grid``) and the chosen one's rows are copied into
+    the study's tables. None otherwise."""
 
     @property
     def key(self) -> str:
@@ -317,13 +329,15 @@ def study_tasks(config: StudyConfig, dataset: Any) -> tuple[list[str], list[str]
 def build_grid(config: StudyConfig, task_ids: Sequence[str]) -> list[Cell]:
     """Every cell of the study, in a fixed order."""
     personas = config.personas if config.user == "expert" else (None,)
-    cells = [
-        Cell(algorithm=a, user=config.user, persona=p, alpha=al, noise=n,
-             feedback=config.feedback, task_id=t, seed=s)
-        for a, p, al, n, t, s in itertools.product(
+    cells = []
+    for a, p, al, n, t, s in itertools.product(
             config.algorithms, personas, config.alphas, config.noises, task_ids,
-            config.seed_values())
-    ]
+            config.seed_values()):
+        cs: tuple[float | None, ...] = (None,)
+        if a.startswith("mmp-online") and config.mmp_c_selection == "study":
+            cs = config.mmp_c_grid
+        cells.extend(Cell(algorithm=a, user=config.user, persona=p, alpha=al, noise=n,
+                          feedback=config.feedback, task_id=t, seed=s, c=c) for c in cs)
     return cells
 
 
@@ -753,22 +767,31 @@ def _subset(cs: Any, idx: np.ndarray) -> Any:
                         phi=cs.phi[idx], trajectories=trajs)
 
 
+def _hindsight_value(user: str, rounds: Sequence[Mapping[str, Any]]) -> float:
+    """What "best in hindsight" maximises: the mean of nDCG@1 and nDCG@3 over the rounds for
+    the expert user, minus the final average regret for the linear user."""
+    if user == "linear":
+        return -float(rounds[-1]["avg_regret"])
+    return float(np.mean([(r["ndcg1"] + r["ndcg3"]) / 2 for r in rounds]))
+
+
 def run_cell(cell: Cell, ctx: StudyContext) -> CellResult:
-    """Play one cell. MMP-online is played once per C of ``mmp_c_grid`` and the C with the best
-    result in hindsight is kept (highest mean of nDCG@1 and nDCG@3 for the expert user, lowest
-    final average regret for the linear user), as the paper does to favour it."""
+    """Play one cell. A cell with ``c`` set plays MMP-online with that C (study-level
+    selection happens after every cell is done, in :func:`select_mmp_in_hindsight`); with
+    ``mmp_c_selection = "cell"``, MMP-online is played once per C of ``mmp_c_grid`` and the
+    best C for this cell is kept."""
     if not cell.algorithm.startswith("mmp-online"):
         return _play(cell, ctx, None)
+    if cell.c is not None:
+        return _play(cell, ctx, cell.c)
     best, best_value = None, -math.inf
     for c in ctx.config.mmp_c_grid:
         res = _play(cell, ctx, c)
-        if cell.user == "linear":
-            value = -res.rounds[-1]["avg_regret"]
-        else:
-            value = float(np.mean([(r["ndcg1"] + r["ndcg3"]) / 2 for r in res.rounds]))
+        value = _hindsight_value(cell.user, res.rounds)
         if value > best_value:
             best, best_value = res, value
-    assert best is not None  # mmp_c_grid is non-empty (checked in StudyConfig)
+    if best is None:  # pragma: no cover - StudyConfig refuses an empty grid
+        raise ConfigError("mmp_c_grid is empty")
     return best
 
 
@@ -830,7 +853,25 @@ def _cells_schema():
     ], metadata={b"coactive.schema": b"cells", b"coactive.version": b"1"})
 
 
-def _write_batch(run: Path, batch_id: str, results: Sequence[CellResult]) -> None:
+MMP_GRID_DIR = "mmp-grid"
+"""Sub-directory of a RUN holding every C's MMP-online cells when C is chosen per study."""
+
+
+def _write_batch(run: Path, batch_id: str, results: Sequence[CellResult],
+                 cells: Sequence[Cell]) -> None:
+    """Write a batch's rows; cells of a study-level C grid go to ``RUN/mmp-grid``."""
+    by_c: dict[float, list[CellResult]] = {}
+    for res, cell in zip(results, cells, strict=True):
+        if cell.c is not None:
+            by_c.setdefault(cell.c, []).append(res)
+    for c, grid in by_c.items():
+        _write_tables(_grid_dir(run, c), batch_id, grid)
+    main = [res for res, cell in zip(results, cells, strict=True) if cell.c is None]
+    if main:
+        _write_tables(run, batch_id, main)
+
+
+def _write_tables(run: Path, batch_id: str, results: Sequence[CellResult]) -> None:
     import pyarrow as pa
 
     from datasets.io import part_name, write_parquet_atomic, write_table
@@ -969,7 +1010,8 @@ def run_study(
             )
     run.mkdir(parents=True, exist_ok=True)
     _write_manifest(run, config, dataset_dir, len(cells))
-    done = _clean_partial(run)
+    done = _clean_partial(run).union(
+        *(_clean_partial(_grid_dir(run, c)) for c in config.mmp_c_grid))
     todo = [c for c in cells if c.key not in done]
     total = len(cells)
     finished = total - len(todo)
@@ -981,13 +1023,14 @@ def run_study(
         workers = config.workers or (os.cpu_count() or 1)
         if config.workers == -1:
             for batch in _batches(todo, max(1, config.batch_size or 8)):
-                _write_batch(run, _batch_id(batch), run_batch(batch, ctx))
+                _write_batch(run, _batch_id(batch), run_batch(batch, ctx), batch)
                 finished += len(batch)
                 if progress:
                     progress(finished, total)
         else:
             finished, ray_start = _run_on_ray(run, ctx, todo, workers, finished, total,
                                               progress)
+    select_mmp_in_hindsight(run, config)
     seconds = time.perf_counter() - start - ray_start
     if config.record:
         from reports.recording import record_study
@@ -995,6 +1038,69 @@ def run_study(
         record_study(run, ctx)
     return StudyRun(run=run, cells_total=total, cells_run=len(todo), seconds=seconds,
                     ray_start_seconds=ray_start)
+
+
+SELECTED_BATCH = "mmp-selected"
+
+
+def _grid_dir(run: Path, c: float) -> Path:
+    return run / MMP_GRID_DIR / f"C={c:g}"
+
+
+def select_mmp_in_hindsight(run: str | Path, config: StudyConfig) -> dict[str, float]:
+    """Choose MMP-online's C in hindsight over the whole study and copy the chosen C's rows
+    from ``RUN/mmp-grid/C=<c>`` into the study's tables (one part, rewritten atomically each
+    time, so a resumed study re-decides on all its cells).
+
+    One C per setting (algorithm, user, persona, alpha, noise, feedback): the grid value whose
+    cells have the best mean :func:`_hindsight_value` over the study's tasks and seeds (ties:
+    the smaller C). Returns ``{setting: C}``."""
+    import pandas as pd
+    import pyarrow as pa
+
+    from datasets.io import part_name, write_parquet_atomic, write_table
+
+    run = Path(run)
+    if config.mmp_c_selection != "study":
+        return {}
+    setting = ["algorithm", "user", "persona", "alpha", "noise", "feedback"]
+    per_c: dict[float, tuple[Any, Any, Any]] = {}
+    values = []
+    for c in config.mmp_c_grid:
+        d = _grid_dir(run, c)
+        if not (d / "cells").is_dir():
+            continue
+        cells, rounds, trace = read_cells(d), read_rounds(d), read_trace(d)
+        per_c[c] = (cells, rounds, trace)
+        for keys, grp in rounds.groupby(list(_KEY_COLUMNS), dropna=False, sort=False):
+            rows = grp.sort_values("round").to_dict("records")
+            values.append({**{k: rows[0][k] for k in setting}, "C": c,
+                           "value": _hindsight_value(rows[0]["user"], rows)})
+    if not values:
+        return {}
+    values_df = pd.DataFrame(values)
+    chosen: dict[str, float] = {}
+    sel = {"cells": [], "rounds": [], "trace": []}
+    for keys, grp in values_df.groupby(setting, dropna=False, sort=True):
+        means = grp.groupby("C")["value"].mean().sort_index()
+        best_c = float(means.idxmax())
+        chosen["|".join(str(k) for k in keys)] = best_c
+        cells, rounds, trace = per_c[best_c]
+        for name, df in (("cells", cells), ("rounds", rounds), ("trace", trace)):
+            mask = np.ones(len(df), dtype=bool)
+            for col, v in zip(setting, keys, strict=True):
+                if col in df.columns:
+                    mask &= (df[col].isna() if pd.isna(v) else df[col] == v).to_numpy()
+            sel[name].append(df[mask])
+    write_table(run / "rounds", SELECTED_BATCH,
+                pa.Table.from_pandas(pd.concat(sel["rounds"]), preserve_index=False), "rounds")
+    write_parquet_atomic(run / "trace" / part_name(SELECTED_BATCH),
+                         pa.Table.from_pandas(pd.concat(sel["trace"]), schema=_trace_schema(),
+                                              preserve_index=False))
+    write_parquet_atomic(run / "cells" / part_name(SELECTED_BATCH),
+                         pa.Table.from_pandas(pd.concat(sel["cells"]).assign(batch=SELECTED_BATCH),
+                                              schema=_cells_schema(), preserve_index=False))
+    return chosen
 
 
 def _differing(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
@@ -1027,7 +1133,7 @@ def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], workers: int
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
                 batch = pending.pop(ref)
-                _write_batch(run, _batch_id(batch), ray.get(ref))
+                _write_batch(run, _batch_id(batch), ray.get(ref), batch)
                 finished += len(batch)
                 if progress:
                     progress(finished, total)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -54,8 +55,14 @@ def test_grid_is_the_full_product():
     cfg = StudyConfig(algorithms=("tpp", "mmp-online"), user="linear", alphas=(0.25, 1.0),
                       noises=(0.0, 0.1, 0.2), seeds=4)
     cells = build_grid(cfg, ["a", "b"])
-    assert len(cells) == 2 * 2 * 3 * 2 * 4
+    # MMP-online's C is chosen over the whole study: one cell per grid value
+    n_c = len(cfg.mmp_c_grid)
+    assert len(cells) == (1 + n_c) * 2 * 3 * 2 * 4
+    assert {c.c for c in cells if c.algorithm == "mmp-online"} == set(cfg.mmp_c_grid)
+    assert {c.c for c in cells if c.algorithm == "tpp"} == {None}
     assert len({c.key for c in cells}) == len(cells)
+    per_cell = dataclasses.replace(cfg, mmp_c_selection="cell")
+    assert len(build_grid(per_cell, ["a", "b"])) == 2 * 2 * 3 * 2 * 4
     assert {c.seed for c in cells} == set(cfg.seed_values())
     # personas only multiply the expert's cells
     assert len(build_grid(StudyConfig(personas=("default", "cautious")), ["a"])) == 2
@@ -280,3 +287,36 @@ def test_cli_study_report_and_view(tiny_dataset, tmp_path, capsys):
     rc = main(["study", "--dataset", str(tiny_dataset), "--out", str(tmp_path / "bad"),
                "--algorithms", "tpp,svm", "--workers", "-1"])
     assert rc == 2 and "unknown algorithms ['svm']" in capsys.readouterr().err
+
+
+def test_mmp_c_is_chosen_once_over_the_study(table1_run):
+    """Study-level hindsight: every MMP-online cell of a setting uses the one C whose cells
+    score best on average over all tasks and seeds, and its rows are those of RUN/mmp-grid."""
+    from reports.study import MMP_GRID_DIR
+
+    cells = read_cells(table1_run)
+    mmp = cells[cells["algorithm"] == "mmp-online"]
+    assert mmp["C"].nunique() == 1
+    chosen = float(mmp["C"].iloc[0])
+    means = {}
+    for c in SMALL_TABLE1["mmp_c_grid"]:
+        g = read_rounds(table1_run / MMP_GRID_DIR / f"C={c:g}")
+        means[c] = ((g["ndcg1"] + g["ndcg3"]) / 2).mean()
+    assert chosen == max(means, key=lambda c: (means[c], -c))
+    got = read_rounds(table1_run)
+    got = got[got["algorithm"] == "mmp-online"].reset_index(drop=True)
+    want = read_rounds(table1_run / MMP_GRID_DIR / f"C={chosen:g}")
+    pd.testing.assert_frame_equal(got, want.reset_index(drop=True))
+    # the whole grid of cells, per C, is kept beside the choice
+    n_cells = len(cells[cells["algorithm"] == "tpp"])
+    for c in SMALL_TABLE1["mmp_c_grid"]:
+        assert len(read_cells(table1_run / MMP_GRID_DIR / f"C={c:g}")) == n_cells
+
+
+def test_per_cell_hindsight_keeps_each_cells_best(tiny_dataset, tmp_path):
+    cfg = load_config("table1", overrides={**SMALL_TABLE1, "algorithms": ("mmp-online",),
+                                           "mmp_c_selection": "cell", "seeds": 2})
+    run_study(cfg, tiny_dataset, tmp_path / "pc")
+    cells = read_cells(tmp_path / "pc")
+    assert set(cells["C"]) <= set(SMALL_TABLE1["mmp_c_grid"])
+    assert not (tmp_path / "pc" / "mmp-grid").exists()
