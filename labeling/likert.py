@@ -1,10 +1,19 @@
 """Simulated Likert labellers: s* turned into ratings 1-5, like the paper's 1300 expert labels.
 
 Ratings are relative to the task, as a person rating a batch of videos of one task would give
-them: each candidate's s* is placed within the task's spread (``affine``: worst 1, best 5; or
-``quantile``: by rank), then the labeller's own ``bias`` (rating points) and Gaussian ``noise``
+them: each candidate's s* is placed within the task's range, then the labeller's own ``bias`` (rating points) and Gaussian ``noise``
 (in units of the task's spread, so 0.1 is 0.4 rating points whatever the user's scale) are
 added, and the result is rounded and clipped to 1..5.
+
+How s* is placed (``method``):
+
+- ``robust`` (the default): affine from the task's 10th percentile of s* (rating 1, and
+  everything worse) to its best (rating 5). A few catastrophic candidates -- a liquid spilled
+  by a 90 degree tilt, a knife swung at the customer -- would otherwise stretch a plain
+  min-max scale so far that every merely mediocre candidate rates 4 or 5; a person rating the
+  batch would call those mediocre ones 2 or 3.
+- ``affine``: min-max, worst 1, best 5.
+- ``quantile``: by rank within the task (every rating used about equally often).
 
 Each task gets its own generator, ``derive_seed(seed, task_id)``, so a task's ratings do not
 depend on which other tasks were labelled or in what order.
@@ -27,7 +36,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from datasets.candidates import CandidateSet
 
-METHODS = ("affine", "quantile")
+METHODS = ("robust", "affine", "quantile")
+ROBUST_LOW_PERCENTILE = 10.0
+"""The percentile of a task's s* that the ``robust`` method rates 1."""
 
 
 class LikertLabeller(Labeller):
@@ -40,7 +51,7 @@ class LikertLabeller(Labeller):
         noise: float = 0.1,
         seed: int | None = 0,
         *,
-        method: str = "affine",
+        method: str = "robust",
     ) -> None:
         if not isinstance(user, PreferenceModel):
             raise ConfigError(f"user must be a PreferenceModel, got {type(user).__name__}")
@@ -59,6 +70,9 @@ class LikertLabeller(Labeller):
         s = self.user.score(cs) if scores is None else np.asarray(scores, dtype=np.float64)
         if self.method == "affine":
             u = normalised(s)
+        elif self.method == "robust":
+            lo, hi = float(np.percentile(s, ROBUST_LOW_PERCENTILE)), float(s.max())
+            u = np.clip((s - lo) / (hi - lo), 0.0, 1.0) if hi - lo > 1e-12 else normalised(s)
         else:
             from scipy.stats import rankdata
 

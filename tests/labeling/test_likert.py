@@ -26,13 +26,34 @@ def test_noiseless_affine_ratings_follow_scores(sets):
     user = LinearUser(seed=4)
     for cs in sets:
         s = user.score(cs)
-        r = LikertLabeller(user, noise=0.0).rate(cs)
+        r = LikertLabeller(user, noise=0.0, method="affine").rate(cs)
         assert r.dtype == np.int8 and r.min() == 1 and r.max() == 5
         assert r[np.argmax(s)] == 5 and r[np.argmin(s)] == 1
         order = np.argsort(s)
         assert np.all(np.diff(r[order]) >= 0)  # monotone in s*
         expected = np.clip(np.rint(1 + 4 * (s - s.min()) / (s.max() - s.min())), 1, 5)
         assert np.array_equal(r, expected)
+
+
+def test_robust_ratings_are_not_squeezed_by_a_catastrophic_candidate(sets):
+    """One disastrous candidate makes min-max rate nearly everything else 5; the robust scale
+    (10th percentile to best) keeps using the whole 1-5 range, monotone in s*."""
+    from labeling.likert import ROBUST_LOW_PERCENTILE
+
+    cs = sets[0]
+    user = LinearUser(seed=4)
+    s = np.asarray(user.score(cs), dtype=np.float64).copy()
+    s[0] = s.min() - 50 * (s.max() - s.min())  # a spill
+    affine = LikertLabeller(user, noise=0.0, method="affine").rate(cs, s)
+    robust = LikertLabeller(user, noise=0.0).rate(cs, s)
+    assert np.mean(affine[1:] == 5) > 0.8
+    assert len(set(robust[1:].tolist())) >= 4
+    order = np.argsort(s)
+    assert np.all(np.diff(robust[order]) >= 0)
+    lo = np.percentile(s, ROBUST_LOW_PERCENTILE)
+    assert np.all(robust[s <= lo] == 1) and robust[np.argmax(s)] == 5
+    expected = np.clip(np.rint(1 + 4 * np.clip((s - lo) / (s.max() - lo), 0, 1)), 1, 5)
+    assert np.array_equal(robust, expected)
 
 
 def test_scale_invariance_bias_and_noise(sets):
