@@ -79,18 +79,28 @@ def test_regret_verdicts_match_the_numbers(bound_run):
 @pytest.mark.slow
 @pytest.mark.sim
 def test_tpp_beats_geometric_on_the_default_dataset(tmp_path):
-    """The default dataset (`coactive generate` on the planner), reduced for CI: three tasks,
-    one per activity type, 20 candidates each; the simulated expert with re-rank feedback."""
+    """The default dataset (`coactive generate` on the planner) with the simulated expert and
+    re-rank feedback. CI runs it reduced (three tasks, one per activity type, 20 candidates,
+    3 seeds); COACTIVE_FULL_SCALE=1 runs the default itself (16 tasks x 80, 10 seeds).
+    Claim: TPP's mean nDCG@1 over the 20 rounds is above Geometric's, by more than the
+    95% confidence half-width of the per-seed difference."""
+    import os
+
     pytest.importorskip("simulation.planner")
     from datasets.build import generate
+    from reports.report import mean_ci
 
+    full = os.environ.get("COACTIVE_FULL_SCALE") == "1"
     ds = tmp_path / "ds"
-    rep = generate(ds, tasks="m01-cereal,e01-eggs,h01-knife", per_task=20, seed=0, workers=2,
-                   progress=False)
+    rep = generate(ds, tasks=None if full else "m01-cereal,e01-eggs,h01-knife",
+                   per_task=80 if full else 20, seed=0, workers=2, progress=False)
     assert not rep.failed, rep.failed
-    cfg = load_config("table1", overrides=dict(algorithms=("tpp", "geometric"), seeds=3,
-                                               workers=-1, record=False))
+    cfg = load_config("table1", overrides=dict(algorithms=("tpp", "geometric"),
+                                               seeds=10 if full else 3,
+                                               workers=2 if full else -1, record=False))
     run_study(cfg, ds, tmp_path / "run")
     df = read_rounds(tmp_path / "run")
     per_seed = df.groupby(["algorithm", "seed"])["ndcg1"].mean().unstack("algorithm")
-    assert per_seed["tpp"].mean() > per_seed["geometric"].mean()
+    diff, half = mean_ci((per_seed["tpp"] - per_seed["geometric"]).to_numpy())
+    assert diff > 0, f"TPP - Geometric nDCG@1 = {diff:.3f} +- {half:.3f}"
+    assert diff > half or len(per_seed) < 3, f"not resolved: {diff:.3f} +- {half:.3f}"
