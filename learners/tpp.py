@@ -8,15 +8,47 @@ Algorithm 1 side by side, one vector ``w_`` holds both.
 
 Scores are ``phi[:, group] @ w``. Before any feedback (w all zero) every score ties, and the
 stable ranking is the candidate (planner) order.
+
+Re-ranking the same candidate set round after round (the paper's interaction on one context)
+is the hot path, so TPP keeps the scores of the last set it updated on and moves them with the
+update instead of recomputing ``phi @ w``: when ybar is one of the candidates, ``phi @ (phi[j] -
+phi[i])`` is two columns of the set's Gram matrix ``phi phi^T`` (computed once per set, for sets
+of up to :data:`GRAM_MAX` candidates), so an update costs O(n) and re-ranking costs the sort.
+The scores are recomputed exactly from ``w_`` every :data:`RESYNC_EVERY` updates, which keeps
+the accumulated rounding far below any score difference that matters (~1e-12 relative).
 """
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from datasets.candidates import CandidateSet
-from learners.base import Learner, check_feedback, resolve_initial_weights
+from learners.base import Learner, check_feedback, resolve_initial_weights, stable_rank
 from simulation.feature_layout import group_slice
+
+
+GRAM_MAX = 4096
+"""Largest candidate set whose Gram matrix TPP caches (4096^2 float64 = 128 MiB)."""
+RESYNC_EVERY = 256
+"""Incrementally moved scores are recomputed from ``w_`` this often."""
+
+
+class _ScoreCache:
+    """Scores of one candidate set under the current weights, moved along with updates."""
+
+    def __init__(self, cs: CandidateSet, sl: slice, w: np.ndarray, version: int):
+        self.ref = weakref.ref(cs)
+        phi = np.ascontiguousarray(cs.phi[:, sl])
+        self.scores = phi @ w
+        self.version = version
+        self.since_sync = 0
+        self.gram = phi @ phi.T if cs.n <= GRAM_MAX else None
+        self.rows = {phi[i].tobytes(): i for i in range(cs.n)} if self.gram is not None else {}
+
+    def holds(self, cs: CandidateSet, version: int) -> bool:
+        return self.ref() is cs and self.version == version
 
 
 class TPP(Learner):
@@ -64,8 +96,17 @@ class TPP(Learner):
         return (self.w_ if hasattr(self, "w_") else self._start_weights()).copy()
 
     def score(self, cs: CandidateSet) -> np.ndarray:
+        cache = getattr(self, "_cache", None)
+        if cache is not None and cache.holds(cs, getattr(self, "n_updates_", 0)):
+            return cache.scores.copy()
         w = self.w_ if hasattr(self, "w_") else self._start_weights()
         return cs.phi[:, self._slice()] @ w
+
+    def rank(self, cs: CandidateSet) -> np.ndarray:
+        cache = getattr(self, "_cache", None)
+        if cache is not None and cache.holds(cs, getattr(self, "n_updates_", 0)):
+            return stable_rank(cache.scores)  # no defensive copy: stable_rank only reads
+        return stable_rank(self.score(cs))
 
     def update(self, cs: CandidateSet, shown: int, feedback_phi: np.ndarray) -> TPP:
         shown, fb = check_feedback(cs, shown, feedback_phi)
@@ -73,10 +114,31 @@ class TPP(Learner):
             self.w_ = self._start_weights()
             self.n_updates_ = 0
         sl = self._slice()
+        cache = getattr(self, "_cache", None)
+        if cache is None or not cache.holds(cs, self.n_updates_):
+            cache = self._cache = _ScoreCache(cs, sl, self.w_, self.n_updates_)
         # Algorithm 1: w^(t+1) = w^(t) + phi(x_t, ybar_t) - phi(x_t, y_t), on this group.
-        self.w_ += fb[sl] - cs.phi[shown, sl]
+        d = fb[sl] - cs.phi[shown, sl]
+        self.w_ += d
         self.n_updates_ += 1
+        # The set's scores move by phi @ d (module docstring).
+        j = cache.rows.get(np.ascontiguousarray(fb[sl]).tobytes())
+        cache.since_sync += 1
+        if cache.since_sync >= RESYNC_EVERY:
+            cache.scores = cs.phi[:, sl] @ self.w_
+            cache.since_sync = 0
+        elif j is not None and cache.gram is not None:
+            cache.scores += cache.gram[j] - cache.gram[shown]  # rows: G is symmetric
+        else:
+            cache.scores += cs.phi[:, sl] @ d
+        cache.version = self.n_updates_
         return self
+
+    def __getstate__(self) -> dict:
+        # The score cache is derived state (and holds a weak reference): never pickled.
+        state = dict(self.__dict__)
+        state.pop("_cache", None)
+        return state
 
     def fit_feedback(self, history) -> TPP:
         super().fit_feedback(history)

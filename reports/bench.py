@@ -78,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = Console(width=max(140, Console().width))
     failed = False
     for short, mod in _modules(args.only):
         console.rule(f"[bold]{short}")

@@ -72,3 +72,30 @@ def test_regret_falls_with_rounds_for_a_linear_user(seed):
     # Measured here: REG_200 / REG_10 is about 0.3; the tolerance leaves room for the seed.
     assert reg[199] < 0.5 * reg[9]
     assert reg[199] < reg[99] < reg[49]
+
+
+@pytest.mark.parametrize("features", ["all", "robot-arm"])
+def test_moved_scores_equal_recomputed_ones(candidate_sets, rng, features):
+    """The incrementally moved scores (Gram columns for in-set feedback, a matvec for zero-G
+    feedback, a resync every RESYNC_EVERY updates) stay equal to phi @ w_ while updates hop
+    between sets; a pickled copy scores the same."""
+    import pickle
+
+    from learners.tpp import RESYNC_EVERY
+
+    sl = FEATURE_GROUPS.get(features, slice(0, PHI_DIM))
+    tpp = TPP(features=features)
+    a, b = candidate_sets[0], candidate_sets[1]
+    for t in range(RESYNC_EVERY + 40):
+        cs = a if (t // 7) % 3 else b
+        shown = int(tpp.rank(cs)[0])
+        if t % 5 == 0:  # a zero-G edit: a trajectory outside the set
+            fb = cs.phi[int(rng.integers(cs.n))] + rng.normal(scale=0.1, size=PHI_DIM)
+        else:
+            fb = cs.phi[int(rng.integers(cs.n))]
+        tpp.update(cs, shown, fb)
+        for s in (a, b):
+            np.testing.assert_allclose(tpp.score(s), s.phi[:, sl] @ tpp.w_, rtol=1e-9,
+                                       atol=1e-9 * (1 + np.abs(tpp.w_).sum()))
+    copy = pickle.loads(pickle.dumps(tpp))
+    np.testing.assert_allclose(copy.score(a), tpp.score(a), rtol=1e-9, atol=1e-9)
