@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coactive.errors import ConfigError, PlanningError
+from coactive.errors import ConfigError
 from simulation import features as F
 from simulation.feature_layout import (
     FEATURE_GROUPS,
@@ -369,51 +369,16 @@ def test_heavy_pot_over_the_egg_carton_in_a_real_scene():
     )
 
 
-def _fallback_candidates(task, arm, n: int, seed: int) -> list[Trajectory]:
-    """Smooth random joint-space paths (used only while the planner is not there)."""
-    g = np.random.default_rng(seed)
-    out = []
-    for i in range(n):
-        a, b = g.uniform(arm.lower, arm.upper), g.uniform(arm.lower, arm.upper)
-        m = 30 + 7 * i
-        s = np.linspace(0, 1, m)[:, None]
-        q = a * (1 - s) + b * s + 0.2 * np.sin(np.pi * s) * g.normal(size=7)
-        q = np.clip(q, arm.lower, arm.upper)
-        out.append(
-            Trajectory(
-                f"{task.task_id}/{i}",
-                task.task_id,
-                task.arm,
-                q,
-                np.linspace(0, 3, m),
-                arm.item_poses(q, task),
-                "RRT",
-                seed,
-            )
-        )
-    return out
-
-
 @pytest.mark.sim
 def test_no_nan_or_inf_on_sampled_trajectories_of_every_base_task():
     from simulation.catalogue import catalogue
+    from simulation.planner import sample_candidates
     from simulation.robot import BaxterArm, scene_for
 
-    try:
-        from simulation.planner import sample_candidates
-    except ImportError:  # the planner is built in parallel; until then, random smooth paths
-        sample_candidates = None
     arms = {}
     for task in catalogue():
         arm = arms.setdefault(task.arm, BaxterArm(task.arm))
-        trs = None
-        if sample_candidates is not None:
-            try:
-                trs = list(sample_candidates(task, 2, seed=7, arm=arm))
-            except PlanningError:  # the planner's own tests own that failure; features still run
-                trs = None
-        if trs is None:
-            trs = _fallback_candidates(task, arm, 2, seed=7)
+        trs = list(sample_candidates(task, 2, seed=7, arm=arm))
         fs = F.featurize(task, trs, arm=arm, scene=scene_for(task, arm))
         assert fs.phi.shape == (len(trs), PHI_DIM)
         assert np.all(np.isfinite(fs.phi)), task.task_id
@@ -422,3 +387,24 @@ def test_no_nan_or_inf_on_sampled_trajectories_of_every_base_task():
             task.task_id,
             F.feature_names()[np.abs(fs.phi).max(0).argmax()],
         )
+
+
+@pytest.mark.slow
+@pytest.mark.ray
+@pytest.mark.sim
+def test_no_nan_or_inf_on_the_default_dataset(tmp_path):
+    """`coactive generate`'s default (16 tasks x 80) with COACTIVE_FULL_SCALE=1; CI runs it
+    reduced (16 tasks x 6). Every feature of every candidate is finite."""
+    import os
+
+    from datasets import Dataset
+    from datasets.build import generate
+
+    per_task = 80 if os.environ.get("COACTIVE_FULL_SCALE") == "1" else 6
+    rep = generate(tmp_path / "ds", per_task=per_task, seed=0, workers=2, progress=False)
+    assert rep.ok, rep.failed
+    sets = Dataset(tmp_path / "ds").candidate_sets()
+    assert len(sets) == 16 and all(cs.n == per_task for cs in sets)
+    phi = np.vstack([cs.phi for cs in sets])
+    assert phi.shape == (16 * per_task, PHI_DIM)
+    assert np.all(np.isfinite(phi))
