@@ -11,10 +11,10 @@ from __future__ import annotations
 import hashlib
 import os
 import sysconfig
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 
+from coactive.atomic import atomic_write_text
 from coactive.errors import CoactiveError
 
 _REL_URDF = "example-robot-data/robots/baxter_description/urdf/baxter.urdf"
@@ -52,22 +52,6 @@ def cache_dir() -> Path:
     path = Path(base)
     path.mkdir(parents=True, exist_ok=True)
     return path
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and rename, so readers never see a
-    partial file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 @lru_cache(maxsize=1)

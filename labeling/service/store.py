@@ -46,6 +46,7 @@ from typing import Any
 
 import pyarrow as pa
 
+from coactive.atomic import fsync_dir as _fsync_dir
 from coactive.errors import ConfigError, DatasetError
 from datasets.io import part_files, read_table, write_parquet_atomic
 from datasets.schemas import conform, schema
@@ -62,17 +63,10 @@ _TMP_RE = re.compile(r"^\.part-human-.*\.tmp$")
 _SEG_RE = re.compile(r"^(\d{8})\.wal$")
 
 
+
 def utc_now_us() -> int:
     """Now, as integer microseconds since the epoch (the unit of ``created_at``)."""
     return time.time_ns() // 1000
-
-
-def _fsync_dir(directory: Path) -> None:
-    fd = os.open(directory, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 def _part_range(name: str) -> tuple[int, int] | None:
