@@ -53,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # `coactive tasks --json | head`: the reader left, not an error
+        sys.stderr.close()
+        return 0
     return int(rc or 0)
 
 
