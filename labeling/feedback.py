@@ -220,6 +220,9 @@ class SimulatedUser(FeedbackSource):
     editor: proposes zero-G edits of a trajectory (default :class:`ZeroGEditor`,
         needs the Baxter model and planner).
     featurizer: phi of new trajectories (default :func:`simulation.features.featurize`).
+    depth: how many trajectories below the top a re-ranking user watches before giving up
+        (None: the whole list). People watch a few videos, not eighty; with a depth, a
+        ``rerank+zerog`` study falls back to zero-G when none of them is better.
     """
 
     def __init__(
@@ -234,7 +237,12 @@ class SimulatedUser(FeedbackSource):
         seed: int | None = 0,
         editor: ZeroGEditorLike | None = None,
         featurizer: Featurizer | None = None,
+        depth: int | None = None,
     ) -> None:
+        if depth is not None and (isinstance(depth, bool) or not isinstance(depth, int)
+                                  or depth < 1):
+            raise ConfigError(f"depth must be a positive integer or None, got {depth!r}")
+        self.depth = depth
         if not isinstance(preference, PreferenceModel):
             raise ConfigError(
                 f"preference must be a PreferenceModel, got {type(preference).__name__}"
@@ -382,11 +390,14 @@ class SimulatedUser(FeedbackSource):
             note = "zero-G found no improving edit; re-ranked instead"
         else:
             note = ""
-        for pos in range(1, cs.n):
+        last = cs.n if self.depth is None else min(cs.n, self.depth + 1)
+        for pos in range(1, last):
             i = int(ranking[pos])
             if self._judge(float(u[i] - u[top]), rng, strict=True):
                 return event("rerank", i, note=note, meta={"position": pos})
-        return event("none", None, note=(note + "; " if note else "") + "nothing perceived better")
+        seen = "" if last == cs.n else f" in the {last - 1} watched"
+        return event("none", None,
+                     note=(note + "; " if note else "") + f"nothing perceived better{seen}")
 
     def _zerog(self, cs: CandidateSet, s: np.ndarray, top: int, rng: np.random.Generator, event):
         if cs.trajectories is None:

@@ -75,6 +75,7 @@ PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
         "seeds": 3,
         "max_tasks": 10,
         "until_satisfied": True,
+        "rerank_depth": 5,
     }),
 })
 """Preset name -> StudyConfig fields."""

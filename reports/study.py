@@ -122,6 +122,9 @@ class StudyConfig:
     subsample: int = 0
     """0: every round ranks the task's whole candidate set; k > 0: k candidates drawn afresh
     each round (a changing context for the regret study)."""
+    rerank_depth: int = 0
+    """How many trajectories below the top a re-ranking user watches (0: the whole list); with
+    ``rerank+zerog`` the user turns to zero-G when none of them is better."""
     until_satisfied: bool = False
     """End a cell at the first round the user is satisfied with the top trajectory."""
     mmp_c_grid: tuple[float, ...] = DEFAULT_MMP_C_GRID
@@ -176,7 +179,7 @@ class StudyConfig:
                 f"mmp_c_selection must be 'study' or 'cell', got {self.mmp_c_selection!r}")
         for name, low in (("rounds", 1), ("seeds", 1), ("seed", 0), ("max_tasks", 0),
                           ("subsample", 0), ("batch_size", 0), ("workers", -1),
-                          ("pretrain_rounds", 0)):
+                          ("pretrain_rounds", 0), ("rerank_depth", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
                 raise ConfigError(f"{name} must be an integer >= {low}, got {v!r}")
@@ -560,7 +563,7 @@ def _simulated_user(pref: Any, kind: str, alpha: float, noise: float, seed: int,
     cfg = ctx.config
     return SimulatedUser(pref, feedback=kind, alpha=alpha, noise=NoiseModel(sigma=noise),
                          slack=cfg.slack, satisfied_tol=cfg.satisfied_tol, seed=seed,
-                         featurizer=ctx.featurizer)
+                         featurizer=ctx.featurizer, depth=cfg.rerank_depth or None)
 
 
 def _learner(name: str, c: float | None) -> Any:

@@ -353,3 +353,25 @@ def test_zerog_on_the_planner_gives_new_collision_free_featurised_trajectory(sim
     check_determinism(
         lambda seed: SimulatedUser(pref, "zerog", satisfied_tol=None, seed=seed), 5, cs, rounds=2
     )
+
+
+def test_rerank_depth_limits_what_the_user_watches():
+    """A user who watches only `depth` trajectories below the top picks among them, and finds
+    nothing better when the only better one is further down the list."""
+    cs = synthetic_candidate_set(get_task("m01-cereal"), 20, np.random.default_rng(3))
+    pref = LinearUser(seed=1)
+    order = np.argsort(-pref.score(cs))  # best first
+    best, second, rest = order[0], order[1], order[2:]
+    # the second best on top, then four worse ones, then the best (position 5)
+    ranking = np.concatenate([[second], rest[:4], [best], rest[4:]])
+    kw = dict(satisfied_tol=None, seed=0)
+    deep = SimulatedUser(pref, "rerank", **kw).feedback(cs, ranking, np.random.default_rng(0))
+    assert deep.kind == "rerank" and deep.feedback_index == best and deep.meta["position"] == 5
+    shallow = SimulatedUser(pref, "rerank", depth=3, **kw)
+    ev = shallow.feedback(cs, ranking, np.random.default_rng(0))
+    assert ev.kind == "none" and "nothing perceived better in the 3 watched" in ev.note
+    near = np.concatenate([[second], rest[:1], [best], rest[1:]])  # the best at position 2
+    ev2 = shallow.feedback(cs, near, np.random.default_rng(0))
+    assert ev2.kind == "rerank" and ev2.feedback_index == best and ev2.meta["position"] == 2
+    with pytest.raises(ConfigError):
+        SimulatedUser(pref, "rerank", depth=0)
