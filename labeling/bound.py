@@ -9,6 +9,12 @@ R bounds the norm of phi itself, not of feature differences: the proof bounds
 ||w_{T+1}||^2 <= 4 R^2 T through ||phi(ybar) - phi(y)|| <= 2 R, which is where the factor 2
 comes from. :func:`measured_R` therefore takes the largest ||phi|| over everything the learner
 could be shown or given (the candidate pool, plus any zero-G trajectories).
+
+Only feature differences within one context enter the perceptron's updates, its rankings and
+the user's regret, so translating every trajectory of a context by the same vector c_x changes
+nothing the algorithm does; the bound then holds with R = max ||phi(x, y) - c_x||. Studies take
+c_x = the mean of the context's candidate features (``center``), the tightest cheap choice,
+instead of letting an arbitrary feature origin inflate R.
 """
 
 from __future__ import annotations
@@ -39,11 +45,17 @@ def regret_bound(
     return np.cumsum(xi[:T]) / (alpha * t) + 2.0 * R * norm_w / (alpha * np.sqrt(t))
 
 
-def measured_R(phi: np.ndarray) -> float:
-    """max_i ||phi_i|| over the rows of ``phi`` (m, d): the R of the bound (see the module)."""
+def measured_R(phi: np.ndarray, center: np.ndarray | None = None) -> float:
+    """max_i ||phi_i - center|| over the rows of ``phi`` (m, d): the R of the bound, with the
+    context's features translated by ``center`` (d,) (see the module; None: no translation)."""
     phi = np.asarray(phi, dtype=np.float64)
     if phi.ndim != 2 or phi.shape[0] == 0:
         raise ConfigError(f"phi must be (m, d) with m >= 1, got {phi.shape}")
+    if center is not None:
+        c = np.asarray(center, dtype=np.float64)
+        if c.shape != (phi.shape[1],):
+            raise ConfigError(f"center must be ({phi.shape[1]},), got {c.shape}")
+        phi = phi - c
     return float(np.linalg.norm(phi, axis=1).max())
 
 

@@ -663,7 +663,9 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
     rounds, trace = [], []
     regrets, xis = [], []
     counts = {"rerank": 0, "zerog": 0, "alpha": 0, "none": 0}
-    max_norm = _row_norm_max(cs_full.phi)
+    # R of the bound, on the context's features translated to their mean (labeling.bound)
+    center = cs_full.phi.mean(axis=0)
+    max_norm = _row_norm_max(cs_full.phi, center)
     satisfied_round = None
     for t in range(1, cfg.rounds + 1):
         if cfg.subsample and cfg.subsample < cs_full.n:
@@ -686,7 +688,7 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
         counts[used] = counts.get(used, 0) + 1
         if ev.has_feedback:
             learner.update(cs, int(ev.shown_index), np.asarray(ev.feedback_phi, dtype=np.float64))
-            max_norm = max(max_norm, float(np.linalg.norm(ev.feedback_phi)))
+            max_norm = max(max_norm, float(np.linalg.norm(np.asarray(ev.feedback_phi) - center)))
         xi = None if ev.xi is None else float(ev.xi)
         xis.append(0.0 if xi is None else xi)
         rounds.append({
@@ -756,10 +758,10 @@ def _train_ratings(cell: Cell, ctx: StudyContext, pref: Any,
     return [ctx.gains[(cell.persona, cs.task_id)] for cs in train]
 
 
-def _row_norm_max(phi: np.ndarray) -> float:
+def _row_norm_max(phi: np.ndarray, center: np.ndarray | None = None) -> float:
     from labeling.bound import measured_R
 
-    return float(measured_R(phi))
+    return float(measured_R(phi, center))
 
 
 def _subset(cs: Any, idx: np.ndarray) -> Any:

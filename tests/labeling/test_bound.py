@@ -43,3 +43,11 @@ def test_bound_validation():
         regret_bound(None, 1.0, 1.0, 1.0, np.array([-1.0]))
     with pytest.raises(ConfigError):
         regret_bound(5, 1.0, 1.0, 1.0, np.zeros(3))
+
+
+def test_measured_R_with_a_center_is_the_translated_norm():
+    phi = np.array([[3.0, 4.0], [5.0, 4.0]])
+    assert measured_R(phi, center=np.array([4.0, 4.0])) == 1.0
+    assert measured_R(phi, center=phi.mean(axis=0)) < measured_R(phi)
+    with pytest.raises(ConfigError):
+        measured_R(phi, center=np.zeros(3))
