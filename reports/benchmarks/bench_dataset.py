@@ -105,77 +105,53 @@ def _time(fn) -> float:
 
 
 def _generate_results() -> list[BenchResult]:
+    """The paper-scale build (16 tasks x 80, features, no renders) with --workers 1 and 2.
+
+    Measured at paper scale rather than on a reduced set: each Ray worker pays a fixed warm-up
+    (imports, the Baxter model) that a small build cannot amortise, so a reduced build would
+    measure that start-up rather than the pipeline's scaling."""
     from datasets.build import generate
 
-    walls = {}
-    reports = {}
+    walls, reports = {}, {}
     with tempfile.TemporaryDirectory(prefix="bench-generate-") as tmp:
         for w in (1, 2):
-            r = generate(
-                Path(tmp) / f"w{w}",
-                tasks=list(REDUCED_TASKS),
-                per_task=REDUCED_PER_TASK,
-                seed=0,
-                workers=w,
-                progress=False,
-            )
+            r = generate(Path(tmp) / f"w{w}", per_task=80, seed=0, workers=w, progress=False)
             if not r.ok:
                 raise RuntimeError(r.summary())
             walls[w], reports[w] = r.wall_s, r
-        speedup = walls[1] / walls[2]
-        # Other work on the machine caps any speed-up; say how busy it was.
-        busy = f"load avg {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
-        compute = {w: reports[w].wall_s - reports[w].ray_start_s for w in (1, 2)}
-        size = f"{len(REDUCED_TASKS)} tasks x {REDUCED_PER_TASK}"
-        out = [
-            BenchResult(
-                name=f"generate --workers 2 vs 1 ({size}, wall incl. Ray start)",
-                value=walls[2],
-                unit="s",
-                baseline_name="--workers 1",
-                baseline_value=walls[1],
-                ratio=speedup,
-                target="speed-up >= 1.7x",
-                met=speedup >= 1.7,
-                note=busy,
-            ),
-            BenchResult(
-                name=f"generate --workers 2 vs 1 ({size}, after Ray start)",
-                value=compute[2],
-                unit="s",
-                baseline_name="--workers 1",
-                baseline_value=compute[1],
-                ratio=compute[1] / compute[2],
-                note=f"Ray start {reports[2].ray_start_s:.1f} s",
-            ),
-        ]
-        # Predict the paper-scale run from the per-candidate cost; run it if it fits a minute.
-        per_cand = compute[1] / (len(REDUCED_TASKS) * REDUCED_PER_TASK)
-        predicted = reports[2].ray_start_s + per_cand * 16 * 80 / 2
-        if predicted <= 60:
-            r = generate(Path(tmp) / "full", per_task=80, seed=0, workers=2, progress=False)
-            out.append(
-                BenchResult(
-                    name="generate paper scale (16 x 80, features, no renders, --workers 2)",
-                    value=r.wall_s,
-                    unit="s",
-                    target="<= 30 s on 2 cores",
-                    met=r.wall_s <= 30 and r.ok,
-                    note="" if r.ok else f"{len(r.failed)} tasks failed",
-                )
-            )
-        else:
-            out.append(
-                BenchResult(
-                    name="generate paper scale (16 x 80, --workers 2), predicted, not run",
-                    value=predicted,
-                    unit="s",
-                    target="<= 30 s on 2 cores",
-                    met=predicted <= 30,
-                    note="prediction over a minute: skipped",
-                )
-            )
-    return out
+    speedup = walls[1] / walls[2]
+    # Other work on the machine caps any speed-up; say how busy it was.
+    busy = f"load avg {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    compute = {w: reports[w].wall_s - reports[w].ray_start_s for w in (1, 2)}
+    return [
+        BenchResult(
+            name="generate paper scale (16 x 80, features, no renders, --workers 2)",
+            value=walls[2],
+            unit="s",
+            target="<= 30 s on 2 cores",
+            met=walls[2] <= 30,
+        ),
+        BenchResult(
+            name="generate --workers 2 vs 1 (16 x 80, wall incl. Ray start)",
+            value=walls[2],
+            unit="s",
+            baseline_name="--workers 1",
+            baseline_value=walls[1],
+            ratio=speedup,
+            target="speed-up >= 1.7x",
+            met=speedup >= 1.7,
+            note=busy,
+        ),
+        BenchResult(
+            name="generate --workers 2 vs 1 (16 x 80, after Ray start)",
+            value=compute[2],
+            unit="s",
+            baseline_name="--workers 1",
+            baseline_value=compute[1],
+            ratio=compute[1] / compute[2],
+            note=f"Ray start {reports[2].ray_start_s:.1f} s",
+        ),
+    ]
 
 
 def run() -> list[BenchResult]:
