@@ -1,8 +1,9 @@
 """The Arrow schemas of every table coactive writes, declared once and versioned.
 
 A dataset directory holds the tables ``trajectories``, ``features``, ``renders``, ``labels`` and
-``feedback``; a study's RUN directory holds ``rounds``. Each Parquet file carries its table's
-name and schema version in the Arrow schema metadata (``coactive.schema``,
+``feedback``; a study's RUN directory holds ``rounds`` (the results), ``trace`` (what was shown
+and answered per round) and ``cells`` (one row per finished cell). Each Parquet file carries
+its table's name and schema version in the Arrow schema metadata (``coactive.schema``,
 ``coactive.version``) so that a reader can refuse a file written by an incompatible version
 (:class:`coactive.errors.SchemaVersionError`) instead of misreading it.
 
@@ -35,6 +36,8 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "labels": 1,
     "feedback": 1,
     "rounds": 1,
+    "trace": 1,
+    "cells": 1,
 }
 """The version of each table this code writes and reads."""
 
@@ -124,6 +127,43 @@ _FIELDS: dict[str, list[pa.Field]] = {
         pa.field("alpha_achieved", pa.float64(), nullable=True),
         pa.field("xi", pa.float64(), nullable=True),
         pa.field("bound", pa.float64(), nullable=True),
+    ],
+    "trace": [
+        pa.field("algorithm", pa.string(), nullable=False),
+        pa.field("persona", pa.string()),
+        pa.field("alpha", pa.float64(), nullable=False),
+        pa.field("noise", pa.float64(), nullable=False),
+        pa.field("task_id", pa.string(), nullable=False),
+        pa.field("seed", pa.int64(), nullable=False),
+        pa.field("round", pa.int32(), nullable=False),
+        pa.field("top_trajectory_id", pa.string(), nullable=False),
+        pa.field("feedback_kind", pa.string(), nullable=False),
+        pa.field("feedback_id", pa.string()),
+        pa.field("satisfied", pa.bool_(), nullable=False),
+    ],
+    "cells": [
+        pa.field("algorithm", pa.string(), nullable=False),
+        pa.field("user", pa.string(), nullable=False),
+        pa.field("persona", pa.string()),
+        pa.field("alpha", pa.float64(), nullable=False),
+        pa.field("noise", pa.float64(), nullable=False),
+        pa.field("feedback", pa.string(), nullable=False),
+        pa.field("task_id", pa.string(), nullable=False),
+        pa.field("activity", pa.string(), nullable=False),
+        pa.field("seed", pa.int64(), nullable=False),
+        pa.field("cell", pa.string(), nullable=False),
+        pa.field("C", pa.float64()),
+        pa.field("rounds_played", pa.int32(), nullable=False),
+        pa.field("satisfied_round", pa.int32()),
+        pa.field("n_rerank", pa.int32(), nullable=False),
+        pa.field("n_zerog", pa.int32(), nullable=False),
+        pa.field("n_alpha", pa.int32(), nullable=False),
+        pa.field("final_top_id", pa.string(), nullable=False),
+        pa.field("self_score", pa.float64(), nullable=False),
+        pa.field("cross_scores", pa.string(), nullable=False),  # JSON {persona: score}
+        pa.field("R", pa.float64(), nullable=False),
+        pa.field("norm_w", pa.float64()),
+        pa.field("batch", pa.string(), nullable=False),
     ],
 }
 

@@ -442,8 +442,8 @@ def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyCo
     ds = Dataset(dataset_dir)
     if "zerog" in config.feedback:
         try:  # the zero-G editor needs the Baxter model and OMPL
-            from labeling.feedback import ZeroGEditor  # noqa: F401
             import simulation.planner  # noqa: F401
+            from labeling.feedback import ZeroGEditor  # noqa: F401
         except ImportError as exc:
             raise ConfigError(
                 f"feedback {config.feedback!r} needs the zero-G editor "
@@ -812,50 +812,15 @@ _KEY_COLUMNS = ("algorithm", "persona", "alpha", "noise", "task_id", "seed")
 
 
 def _trace_schema():
-    import pyarrow as pa
+    from datasets.schemas import schema
 
-    return pa.schema([
-        pa.field("algorithm", pa.string(), nullable=False),
-        pa.field("persona", pa.string()),
-        pa.field("alpha", pa.float64(), nullable=False),
-        pa.field("noise", pa.float64(), nullable=False),
-        pa.field("task_id", pa.string(), nullable=False),
-        pa.field("seed", pa.int64(), nullable=False),
-        pa.field("round", pa.int32(), nullable=False),
-        pa.field("top_trajectory_id", pa.string(), nullable=False),
-        pa.field("feedback_kind", pa.string(), nullable=False),
-        pa.field("feedback_id", pa.string()),
-        pa.field("satisfied", pa.bool_(), nullable=False),
-    ], metadata={b"coactive.schema": b"trace", b"coactive.version": b"1"})
+    return schema("trace")
 
 
 def _cells_schema():
-    import pyarrow as pa
+    from datasets.schemas import schema
 
-    return pa.schema([
-        pa.field("algorithm", pa.string(), nullable=False),
-        pa.field("user", pa.string(), nullable=False),
-        pa.field("persona", pa.string()),
-        pa.field("alpha", pa.float64(), nullable=False),
-        pa.field("noise", pa.float64(), nullable=False),
-        pa.field("feedback", pa.string(), nullable=False),
-        pa.field("task_id", pa.string(), nullable=False),
-        pa.field("activity", pa.string(), nullable=False),
-        pa.field("seed", pa.int64(), nullable=False),
-        pa.field("cell", pa.string(), nullable=False),
-        pa.field("C", pa.float64()),
-        pa.field("rounds_played", pa.int32(), nullable=False),
-        pa.field("satisfied_round", pa.int32()),
-        pa.field("n_rerank", pa.int32(), nullable=False),
-        pa.field("n_zerog", pa.int32(), nullable=False),
-        pa.field("n_alpha", pa.int32(), nullable=False),
-        pa.field("final_top_id", pa.string(), nullable=False),
-        pa.field("self_score", pa.float64(), nullable=False),
-        pa.field("cross_scores", pa.string(), nullable=False),  # JSON {persona: score}
-        pa.field("R", pa.float64(), nullable=False),
-        pa.field("norm_w", pa.float64()),
-        pa.field("batch", pa.string(), nullable=False),
-    ], metadata={b"coactive.schema": b"cells", b"coactive.version": b"1"})
+    return schema("cells")
 
 
 MMP_GRID_DIR = "mmp-grid"
@@ -1077,7 +1042,7 @@ def select_mmp_in_hindsight(run: str | Path, config: StudyConfig) -> dict[str, f
             continue
         cells, rounds, trace = read_cells(d), read_rounds(d), read_trace(d)
         per_c[c] = (cells, rounds, trace)
-        for keys, grp in rounds.groupby(list(_KEY_COLUMNS), dropna=False, sort=False):
+        for _, grp in rounds.groupby(list(_KEY_COLUMNS), dropna=False, sort=False):
             rows = grp.sort_values("round").to_dict("records")
             values.append({**{k: rows[0][k] for k in setting}, "C": c,
                            "value": _hindsight_value(rows[0]["user"], rows)})
