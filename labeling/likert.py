@@ -1,8 +1,9 @@
 """Simulated Likert labellers: s* turned into ratings 1-5, like the paper's 1300 expert labels.
 
 Ratings are relative to the task, as a person rating a batch of videos of one task would give
-them: each candidate's s* is placed within the task's range, then the labeller's own ``bias`` (rating points) and Gaussian ``noise``
-(in units of the task's spread, so 0.1 is 0.4 rating points whatever the user's scale) are
+them: each candidate's s* is placed within the task's range, then the labeller's own ``bias``
+(rating points) and Gaussian ``noise`` (in units of the task's spread, so 0.1 is 0.4 rating
+points whatever the user's scale) are
 added, and the result is rounded and clipped to 1..5.
 
 How s* is placed (``method``):

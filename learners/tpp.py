@@ -28,7 +28,6 @@ from datasets.candidates import CandidateSet
 from learners.base import Learner, check_feedback, resolve_initial_weights, stable_rank
 from simulation.feature_layout import group_slice
 
-
 GRAM_MAX = 4096
 """Largest candidate set whose Gram matrix TPP caches (4096^2 float64 = 128 MiB)."""
 RESYNC_EVERY = 256

@@ -61,7 +61,9 @@ ITEMS: dict[str, Item] = {
     "milk jug": Item("milk jug", _box(0.09, 0.09, 0.21), ("heavy", "liquid"), (0.95, 0.95, 0.95)),
     "flower vase": Item("flower vase", _cyl(0.05, 0.22), ("fragile", "liquid"), (0.3, 0.5, 0.8)),
     "hot coffee": Item("hot coffee", _cyl(0.045, 0.11), ("hot", "liquid"), (0.4, 0.25, 0.1)),
-    "canned goods pack": Item("canned goods pack", _box(0.14, 0.14, 0.12), ("heavy",), (0.6, 0.6, 0.7)),
+    "canned goods pack": Item(
+        "canned goods pack", _box(0.14, 0.14, 0.12), ("heavy",), (0.6, 0.6, 0.7)
+    ),
     "knife": Item("knife", _box(0.025, 0.03, 0.24), ("sharp",), (0.75, 0.75, 0.8)),
     "scissors": Item("scissors", _box(0.03, 0.07, 0.18), ("sharp",), (0.2, 0.4, 0.9)),
     "hot soup": Item("hot soup", _cyl(0.06, 0.12), ("hot", "liquid"), (0.8, 0.4, 0.1)),
@@ -73,9 +75,15 @@ ITEMS: dict[str, Item] = {
     "juice bottle": Item("juice bottle", _cyl(0.035, 0.2), ("liquid",), (1.0, 0.55, 0.0)),
     "watermelon": Item("watermelon", _sphere(0.09), ("heavy",), (0.2, 0.6, 0.2)),
     "light bulbs": Item("light bulbs", _box(0.08, 0.16, 0.10), ("fragile",), (0.95, 0.95, 0.6)),
-    "cocktail glass": Item("cocktail glass", _cyl(0.045, 0.13), ("fragile", "liquid"), (0.9, 0.3, 0.6)),
-    "sharp cleaver": Item("sharp cleaver", _box(0.02, 0.08, 0.22), ("sharp", "heavy"), (0.6, 0.6, 0.65)),
-    "hot teapot": Item("hot teapot", _cyl(0.07, 0.14), ("hot", "liquid", "fragile"), (0.9, 0.9, 0.95)),
+    "cocktail glass": Item(
+        "cocktail glass", _cyl(0.045, 0.13), ("fragile", "liquid"), (0.9, 0.3, 0.6)
+    ),
+    "sharp cleaver": Item(
+        "sharp cleaver", _box(0.02, 0.08, 0.22), ("sharp", "heavy"), (0.6, 0.6, 0.65)
+    ),
+    "hot teapot": Item(
+        "hot teapot", _cyl(0.07, 0.14), ("hot", "liquid", "fragile"), (0.9, 0.9, 0.95)
+    ),
 }
 
 # Objects on the counter -----------------------------------------------------------------
@@ -90,7 +98,9 @@ def _obj(name: str, x: float, y: float, shape: Shape, attrs: tuple[str, ...], co
 
 
 def laptop(x: float, y: float) -> SceneObject:
-    return _obj("laptop", x, y, _box(0.30, 0.24, 0.03), ("electronic", "fragile"), (0.15, 0.15, 0.18))
+    return _obj(
+        "laptop", x, y, _box(0.30, 0.24, 0.03), ("electronic", "fragile"), (0.15, 0.15, 0.18)
+    )
 
 
 def vase(x: float, y: float) -> SceneObject:
@@ -136,8 +146,16 @@ def tomatoes_obj(x: float, y: float) -> SceneObject:
 CUSTOMER = Person(position=(1.12, 0.15, -0.93))
 
 
-def _task(task_id: str, activity: str, description: str, item: str, objects, person=None,
-          start_xy=START_XY, goal_xy=GOAL_XY) -> Task:
+def _task(
+    task_id: str,
+    activity: str,
+    description: str,
+    item: str,
+    objects,
+    person=None,
+    start_xy=START_XY,
+    goal_xy=GOAL_XY,
+) -> Task:
     it = ITEMS[item]
     z = TOP + it.shape.half_height + LIFT
     return Task(
@@ -155,40 +173,128 @@ def _task(task_id: str, activity: str, description: str, item: str, objects, per
 
 BASE_TASKS: tuple[Task, ...] = (
     # manipulation-centric: the item itself matters
-    _task("m01-cereal", "manipulation", "check out a cereal box past bread and cans",
-          "cereal box", [bread(0.72, 0.20), cans(0.52, 0.12)]),
-    _task("m02-tomatoes", "manipulation", "check out tomatoes without bumping the cans",
-          "tomatoes", [cans(0.60, 0.18), _obj("jar", 0.76, 0.24, _cyl(0.045, 0.14), ("fragile",), (0.8, 0.8, 0.5))]),
-    _task("m03-soda", "manipulation", "check out a soda can past a phone",
-          "soda can", [phone(0.60, 0.17), cans(0.78, 0.05)]),
-    _task("m04-bread", "manipulation", "check out a bread loaf past a milk carton",
-          "bread loaf", [milk_carton(0.60, 0.18), cans(0.49, 0.30)]),
-    _task("m05-pot", "manipulation", "check out a cast-iron pot past an egg carton",
-          "cast-iron pot", [egg_carton(0.62, 0.18), bread(0.78, 0.04)]),
+    _task(
+        "m01-cereal",
+        "manipulation",
+        "check out a cereal box past bread and cans",
+        "cereal box",
+        [bread(0.72, 0.20), cans(0.52, 0.12)],
+    ),
+    _task(
+        "m02-tomatoes",
+        "manipulation",
+        "check out tomatoes without bumping the cans",
+        "tomatoes",
+        [
+            cans(0.60, 0.18),
+            _obj("jar", 0.76, 0.24, _cyl(0.045, 0.14), ("fragile",), (0.8, 0.8, 0.5)),
+        ],
+    ),
+    _task(
+        "m03-soda",
+        "manipulation",
+        "check out a soda can past a phone",
+        "soda can",
+        [phone(0.60, 0.17), cans(0.78, 0.05)],
+    ),
+    _task(
+        "m04-bread",
+        "manipulation",
+        "check out a bread loaf past a milk carton",
+        "bread loaf",
+        [milk_carton(0.60, 0.18), cans(0.49, 0.30)],
+    ),
+    _task(
+        "m05-pot",
+        "manipulation",
+        "check out a cast-iron pot past an egg carton",
+        "cast-iron pot",
+        [egg_carton(0.62, 0.18), bread(0.78, 0.04)],
+    ),
     # environment-centric: interactions with surrounding objects matter
-    _task("e01-eggs", "environment", "check out an egg carton past a laptop and a glass of water",
-          "egg carton", [laptop(0.70, 0.18), glass_of_water(0.48, 0.06)]),
-    _task("e02-wine", "environment", "check out a glass of wine past a laptop and a flower vase",
-          "wine glass", [laptop(0.60, 0.17), vase(0.82, 0.20)]),
-    _task("e03-milk", "environment", "check out a heavy milk jug past a laptop and eggs",
-          "milk jug", [laptop(0.73, 0.20), egg_carton(0.505, 0.15)]),
-    _task("e04-vase", "environment", "check out a flower vase past a tablet and cans",
-          "flower vase", [tablet(0.60, 0.18), cans(0.80, 0.10)]),
-    _task("e05-coffee", "environment", "check out a hot coffee past a laptop and bread",
-          "hot coffee", [laptop(0.60, 0.16), bread(0.84, 0.32)]),
-    _task("e06-cans", "environment", "check out a heavy pack of cans past glasses and eggs",
-          "canned goods pack", [glass_of_water(0.60, 0.20), egg_carton(0.78, 0.12)]),
+    _task(
+        "e01-eggs",
+        "environment",
+        "check out an egg carton past a laptop and a glass of water",
+        "egg carton",
+        [laptop(0.70, 0.18), glass_of_water(0.48, 0.06)],
+    ),
+    _task(
+        "e02-wine",
+        "environment",
+        "check out a glass of wine past a laptop and a flower vase",
+        "wine glass",
+        [laptop(0.60, 0.17), vase(0.82, 0.20)],
+    ),
+    _task(
+        "e03-milk",
+        "environment",
+        "check out a heavy milk jug past a laptop and eggs",
+        "milk jug",
+        [laptop(0.73, 0.20), egg_carton(0.505, 0.15)],
+    ),
+    _task(
+        "e04-vase",
+        "environment",
+        "check out a flower vase past a tablet and cans",
+        "flower vase",
+        [tablet(0.60, 0.18), cans(0.80, 0.10)],
+    ),
+    _task(
+        "e05-coffee",
+        "environment",
+        "check out a hot coffee past a laptop and bread",
+        "hot coffee",
+        [laptop(0.60, 0.16), bread(0.84, 0.32)],
+    ),
+    _task(
+        "e06-cans",
+        "environment",
+        "check out a heavy pack of cans past glasses and eggs",
+        "canned goods pack",
+        [glass_of_water(0.60, 0.20), egg_carton(0.78, 0.12)],
+    ),
     # human-centric: a customer stands across the counter
-    _task("h01-knife", "human", "check out a knife with a customer at the counter",
-          "knife", [bread(0.60, 0.18)], CUSTOMER),
-    _task("h02-scissors", "human", "check out scissors past tomatoes, customer at the counter",
-          "scissors", [tomatoes_obj(0.60, 0.18)], CUSTOMER),
-    _task("h03-soup", "human", "check out hot soup past a laptop, customer at the counter",
-          "hot soup", [laptop(0.62, 0.17)], CUSTOMER),
-    _task("h04-skewers", "human", "check out skewers past a vase, customer at the counter",
-          "skewers", [vase(0.60, 0.18)], CUSTOMER),
-    _task("h05-kettle", "human", "check out a hot kettle past a phone, customer at the counter",
-          "kettle", [phone(0.58, 0.18), egg_carton(0.80, 0.05)], CUSTOMER),
+    _task(
+        "h01-knife",
+        "human",
+        "check out a knife with a customer at the counter",
+        "knife",
+        [bread(0.60, 0.18)],
+        CUSTOMER,
+    ),
+    _task(
+        "h02-scissors",
+        "human",
+        "check out scissors past tomatoes, customer at the counter",
+        "scissors",
+        [tomatoes_obj(0.60, 0.18)],
+        CUSTOMER,
+    ),
+    _task(
+        "h03-soup",
+        "human",
+        "check out hot soup past a laptop, customer at the counter",
+        "hot soup",
+        [laptop(0.62, 0.17)],
+        CUSTOMER,
+    ),
+    _task(
+        "h04-skewers",
+        "human",
+        "check out skewers past a vase, customer at the counter",
+        "skewers",
+        [vase(0.60, 0.18)],
+        CUSTOMER,
+    ),
+    _task(
+        "h05-kettle",
+        "human",
+        "check out a hot kettle past a phone, customer at the counter",
+        "kettle",
+        [phone(0.58, 0.18), egg_carton(0.80, 0.05)],
+        CUSTOMER,
+    ),
 )
 
 # For "~object" variants: the item that replaces each base task's item.
@@ -258,15 +364,22 @@ def _rearrange(task: Task) -> Task:
                 fx0, fx1, fy0, fy1 = _footprint(o, x0 + dx, y0 + dy)
                 if fx0 < c0 + 0.01 - 1e-9 or fx1 > c1 - 0.01 + 1e-9:
                     continue
-                if any(fx0 < b[1] + 0.02 and b[0] < fx1 + 0.02 and fy0 < b[3] + 0.02 and b[2] < fy1 + 0.02
-                       for b in placed):
+                if any(
+                    fx0 < b[1] + 0.02
+                    and b[0] < fx1 + 0.02
+                    and fy0 < b[3] + 0.02
+                    and b[2] < fy1 + 0.02
+                    for b in placed
+                ):
                     continue
                 chosen = (x0 + dx, y0 + dy)
                 break
             if chosen is not None:
                 break
         if chosen is None:  # pragma: no cover - the catalogue test checks every variant
-            raise UnknownTaskError(f"{task.task_id}: no free spot for {o.name} in the rearranged environment")
+            raise UnknownTaskError(
+                f"{task.task_id}: no free spot for {o.name} in the rearranged environment"
+            )
         placed.append(_footprint(o, *chosen))
         objs.append(replace(o, pose=Pose((chosen[0], chosen[1], z), o.pose.quaternion)))
     return replace(task, objects=tuple(objs), start=Pose(new_start))
@@ -284,11 +397,18 @@ def make_variant(task: Task, kind: str) -> Task:
         new = _rearrange(_swap_item(task, OBJECT_SWAP[task.task_id]))
     else:
         raise UnknownTaskError(f"unknown variant kind {kind!r}; known: {list(VARIANT_KINDS)}")
-    what = {"object": f"with {new.item.name} instead of {task.item.name}",
-            "env": "in a rearranged environment",
-            "both": f"with {new.item.name}, in a rearranged environment"}[kind]
-    return replace(new, task_id=f"{task.task_id}~{kind}", variant_of=task.task_id,
-                   variant_kind=kind, description=f"{task.description} ({what})")
+    what = {
+        "object": f"with {new.item.name} instead of {task.item.name}",
+        "env": "in a rearranged environment",
+        "both": f"with {new.item.name}, in a rearranged environment",
+    }[kind]
+    return replace(
+        new,
+        task_id=f"{task.task_id}~{kind}",
+        variant_of=task.task_id,
+        variant_kind=kind,
+        description=f"{task.description} ({what})",
+    )
 
 
 @lru_cache(maxsize=2)
@@ -327,4 +447,12 @@ def select_tasks(spec: str | None) -> tuple[Task, ...]:
     return tuple(get_task(i) for i in ids)
 
 
-__all__ = ["BASE_TASKS", "ITEMS", "OBJECT_SWAP", "catalogue", "get_task", "make_variant", "select_tasks"]
+__all__ = [
+    "BASE_TASKS",
+    "ITEMS",
+    "OBJECT_SWAP",
+    "catalogue",
+    "get_task",
+    "make_variant",
+    "select_tasks",
+]

@@ -31,7 +31,12 @@ FEATURE_GROUPS: dict[str, slice] = {
 }
 """Named groups over the full vector; TPP on one group uses ``phi[:, FEATURE_GROUPS[name]]``."""
 
-GROUP_NAMES: tuple[str, ...] = ("object-object", "robot-arm", "object-trajectory", "object-environment")
+GROUP_NAMES: tuple[str, ...] = (
+    "object-object",
+    "robot-arm",
+    "object-trajectory",
+    "object-environment",
+)
 """The order of the paper's Table 1 rows."""
 
 
@@ -44,10 +49,21 @@ def group_slice(name: str) -> slice:
     try:
         return FEATURE_GROUPS[name]
     except KeyError:
-        raise ConfigError(f"unknown feature group {name!r}; known: all, {', '.join(GROUP_NAMES)}") from None
+        raise ConfigError(
+            f"unknown feature group {name!r}; known: all, {', '.join(GROUP_NAMES)}"
+        ) from None
 
 
 __all__ = [
-    "FEATURE_GROUPS", "GROUP_NAMES", "N_ATTR", "OBJ_ENV_DIM", "OBJ_TRAJ_DIM", "OO_EDGE_FEATURES",
-    "PHI_DIM", "PHI_E_DIM", "PHI_O_DIM", "ROBOT_ARM_DIM", "group_slice",
+    "FEATURE_GROUPS",
+    "GROUP_NAMES",
+    "N_ATTR",
+    "OBJ_ENV_DIM",
+    "OBJ_TRAJ_DIM",
+    "OO_EDGE_FEATURES",
+    "PHI_DIM",
+    "PHI_E_DIM",
+    "PHI_O_DIM",
+    "ROBOT_ARM_DIM",
+    "group_slice",
 ]

@@ -40,7 +40,7 @@ class Trajectory:
     seed: int
     """The seed the sampler used for this trajectory."""
     family: str = ""
-    """The sampling family it came from (e.g. ``over-high``, ``around-tilted``): diagnostics only."""
+    """The sampling family it came from (e.g. ``over-low-upright``): diagnostics only."""
     meta: dict = field(default_factory=dict)
     """Free-form extra facts (planning time, number of validity checks)."""
 
