@@ -936,7 +936,11 @@ class StudyRun:
 
 
 def _batches(cells: Sequence[Cell], size: int) -> list[list[Cell]]:
-    return [list(cells[i:i + size]) for i in range(0, len(cells), size)]
+    """Batches of about ``size`` cells, dealt round-robin: the grid is algorithm-major, and a
+    batch of consecutive cells would hold one algorithm only (MMP-online's cells cost many
+    times TPP's), leaving a worker idle behind the last heavy batch."""
+    n = max(1, math.ceil(len(cells) / max(1, size)))
+    return [list(cells[i::n]) for i in range(n) if cells[i::n]]
 
 
 def _batch_id(cells: Sequence[Cell]) -> str:
