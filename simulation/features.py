@@ -111,9 +111,12 @@ D_MAX = 2.0
 """Metres: distances are clipped to [-D_MAX, D_MAX]; a missing or infinite one reads D_MAX."""
 PSD_REF = 1e-6
 """Reference power density for ``log1p(PSD / PSD_REF)`` (m^2 or rad^2 per cycle/sample)."""
+WELCH_KWARGS: dict = {"fs": 1.0, "window": "hann", "detrend": "linear", "scaling": "density"}
+"""The Welch settings of every PSD feature (shared with the one-call-per-signal benchmark)."""
 
 
 # ---------------------------------------------------------------------------- helpers
+
 def _as_float(name: str, a: np.ndarray, ndim: int) -> np.ndarray:
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim != ndim:
@@ -163,16 +166,7 @@ def _part_psd(x: np.ndarray) -> np.ndarray:
     xp = _parts(x)
     per = xp.shape[-1]
     nperseg = max(4, per // 2)
-    _, psd = welch(
-        xp,
-        fs=1.0,
-        window="hann",
-        nperseg=nperseg,
-        noverlap=nperseg // 2,
-        detrend="linear",
-        scaling="density",
-        axis=-1,
-    )
+    _, psd = welch(xp, nperseg=nperseg, noverlap=nperseg // 2, axis=-1, **WELCH_KWARGS)
     return psd
 
 

@@ -64,6 +64,11 @@ def table_alpha(labels: pa.Table) -> float | None:
     )
 
 
+def _empty_counts(labeller: str, source: str) -> dict[str, Any]:
+    return {"labeller": labeller, "source": source, "ratings": 0, "rerank": 0, "pairwise": 0,
+            "other_feedback": 0, "rating_sum": 0}
+
+
 def label_stats(labels: pa.Table, feedback: pa.Table | None = None) -> dict[str, Any]:
     """Counts per labeller and source, and alpha overall and per source, as plain JSON."""
     import pyarrow.compute as pc
@@ -75,9 +80,7 @@ def label_stats(labels: pa.Table, feedback: pa.Table | None = None) -> dict[str,
         labels.column("rating").to_pylist(),
         strict=True,
     ):
-        e = per.setdefault((lab, src), {"labeller": lab, "source": src, "ratings": 0,
-                                        "rerank": 0, "pairwise": 0, "other_feedback": 0,
-                                        "rating_sum": 0})
+        e = per.setdefault((lab, src), _empty_counts(lab, src))
         e["ratings"] += 1
         e["rating_sum"] += int(r)
     if feedback is not None:
@@ -87,9 +90,7 @@ def label_stats(labels: pa.Table, feedback: pa.Table | None = None) -> dict[str,
             feedback.column("kind").to_pylist(),
             strict=True,
         ):
-            e = per.setdefault((lab, src), {"labeller": lab, "source": src, "ratings": 0,
-                                            "rerank": 0, "pairwise": 0, "other_feedback": 0,
-                                            "rating_sum": 0})
+            e = per.setdefault((lab, src), _empty_counts(lab, src))
             e[kind if kind in ("rerank", "pairwise") else "other_feedback"] += 1
     rows = []
     for key in sorted(per):

@@ -48,7 +48,7 @@ def _signal_features_one_call_per_signal(poses: np.ndarray, vertical: np.ndarray
     """The baseline: the same PSD/spectrogram features, one scipy call per short signal."""
     from scipy.signal import spectrogram, welch
 
-    from simulation.features import PSD_REF, item_vertical_axes
+    from simulation.features import PSD_REF, WELCH_KWARGS, item_vertical_axes
 
     b, t, _ = poses.shape
     per = t // 3
@@ -63,12 +63,9 @@ def _signal_features_one_call_per_signal(poses: np.ndarray, vertical: np.ndarray
             for sig in signals:
                 _, psd = welch(
                     sig[p * per : (p + 1) * per],
-                    fs=1.0,
-                    window="hann",
                     nperseg=nperseg,
                     noverlap=nperseg // 2,
-                    detrend="linear",
-                    scaling="density",
+                    **WELCH_KWARGS,
                 )
                 nondc = psd[1:]
                 half = (nondc.size + 1) // 2
