@@ -19,7 +19,7 @@ $(VENV)/bin/python:
 	$(PY) -m pip install -q --upgrade pip
 
 $(STAMP): pyproject.toml | $(VENV)/bin/python
-	$(PY) -m pip install -q -e .
+	$(PY) -m pip install -q -e ".[test]"
 	@touch $@
 
 # System packages (software Vulkan for SAPIEN, Chromium for the browser tests); re-checked
@@ -36,7 +36,7 @@ test: setup
 	$(PY) -m pytest $(PYTEST_ARGS)
 
 bench: setup
-	$(PY) -m reports.bench
+	$(PY) -m coactive.reports.bench
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT)

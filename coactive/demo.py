@@ -55,12 +55,12 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), *, progress: bo
              log=print) -> DemoResult:
     """Run the demo pipeline into ``out``; ``log`` receives one line per finished step."""
     from coactive.errors import CoactiveError
-    from datasets import Dataset
-    from datasets.build import generate
-    from labeling.likert import label_dataset
-    from reports.recording import view_trajectory
-    from reports.report import build_report
-    from reports.study import load_config, run_study
+    from coactive.datasets import Dataset
+    from coactive.datasets.build import generate
+    from coactive.labeling.likert import label_dataset
+    from coactive.reports.recording import view_trajectory
+    from coactive.reports.report import build_report
+    from coactive.reports.study import load_config, run_study
 
     t0 = time.perf_counter()
     out = Path(out)

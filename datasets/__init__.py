@@ -1,13 +1,13 @@
 """datasets stage: the Parquet tables between stages (schemas, atomic I/O, the dataset
 directory) and the ``coactive generate`` pipeline that builds them on Ray.
 
-Heavy pieces (Ray, the planner) are imported only by :mod:`datasets.build` when it runs.
+Heavy pieces (Ray, the planner) are imported only by :mod:`coactive.datasets.build` when it runs.
 """
 
-from datasets.build import GenerateReport, generate
-from datasets.candidates import CandidateSet
-from datasets.dataset import Dataset
-from datasets.schemas import (
+from coactive.datasets.build import GenerateReport, generate
+from coactive.datasets.candidates import CandidateSet
+from coactive.datasets.dataset import Dataset
+from coactive.datasets.schemas import (
     SCHEMA_VERSIONS,
     schema,
     table_to_trajectories,

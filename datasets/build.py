@@ -1,9 +1,9 @@
 """``coactive generate``: sample, featurise and (optionally) render the candidate set on Ray.
 
 One Ray task per checkout task: it plans the candidates
-(:func:`simulation.planner.sample_candidates`), computes their features
-(:func:`simulation.features.featurize`) and, with ``render=True``, renders one video per
-candidate (:class:`simulation.render.CheckoutRenderer`). It returns Arrow tables and video
+(:func:`coactive.simulation.planner.sample_candidates`), computes their features
+(:func:`coactive.simulation.features.featurize`) and, with ``render=True``, renders one video per
+candidate (:class:`coactive.simulation.render.CheckoutRenderer`). It returns Arrow tables and video
 bytes; the driver writes them (so a cluster needs no shared file system) and then records the
 task as done in the manifest. Hence:
 
@@ -40,8 +40,8 @@ from typing import Any
 from coactive.errors import ConfigError, DatasetError
 
 DEFAULT_PER_TASK = 80
-DEFAULT_SAMPLER = "simulation.planner:sample_candidates"
-DEFAULT_FEATURIZER = "simulation.features:featurize"
+DEFAULT_SAMPLER = "coactive.simulation.planner:sample_candidates"
+DEFAULT_FEATURIZER = "coactive.simulation.features:featurize"
 DEFAULT_WIDTH, DEFAULT_HEIGHT = 320, 240
 FAIL_ENV = "COACTIVE_GENERATE_FAIL"
 
@@ -113,8 +113,8 @@ def build_task(
     import pyarrow as pa
 
     from coactive.seeding import derive_seed
-    from datasets.schemas import features_to_table, trajectories_to_table
-    from simulation.catalogue import get_task
+    from coactive.datasets.schemas import features_to_table, trajectories_to_table
+    from coactive.simulation.catalogue import get_task
 
     start = time.perf_counter()
     if fail == "always" or (
@@ -139,7 +139,7 @@ def build_task(
     if render:
         from urllib.parse import quote
 
-        from simulation.render import CheckoutRenderer
+        from coactive.simulation.render import CheckoutRenderer
 
         renderer = CheckoutRenderer(task, width=width, height=height)
         rows = []
@@ -200,7 +200,7 @@ def _complete(ds: Any, task_id: str, render: bool) -> bool:
 
 
 def _store(ds: Any, result: dict[str, Any], render: bool) -> None:
-    from datasets.io import atomic_write_bytes
+    from coactive.datasets.io import atomic_write_bytes
 
     tid = result["task_id"]
     for rel, data in result["videos"].items():
@@ -296,8 +296,8 @@ def generate(
     the most tasks in flight at once. ``sampler``/``featurizer``: ``module:function`` of the
     planner and feature code (the defaults are the project's own).
     """
-    from datasets.dataset import Dataset
-    from simulation.catalogue import select_tasks
+    from coactive.datasets.dataset import Dataset
+    from coactive.simulation.catalogue import select_tasks
 
     t0 = time.perf_counter()
     if per_task < 1:

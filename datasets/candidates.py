@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from coactive.errors import ConfigError
-from simulation.feature_layout import PHI_DIM
-from simulation.tasks import Task
-from simulation.trajectory import Trajectory
+from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.tasks import Task
+from coactive.simulation.trajectory import Trajectory
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,7 +27,7 @@ class CandidateSet:
     trajectory_ids: tuple[str, ...]
     """Ids of the n candidates, in planner order."""
     phi: np.ndarray
-    """(n, 219) features [phi_O | phi_E], layout in :mod:`simulation.feature_layout`."""
+    """(n, 219) features [phi_O | phi_E], layout in :mod:`coactive.simulation.feature_layout`."""
     trajectories: tuple[Trajectory, ...] | None = None
     """The n trajectories themselves (geometry), when loaded."""
 

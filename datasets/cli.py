@@ -47,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _generate(args: argparse.Namespace) -> int:
-    from datasets import build
+    from coactive.datasets import build
 
     extra = {}
     if args.sampler:

@@ -37,8 +37,8 @@ import pyarrow.compute as pc
 
 from coactive import __version__
 from coactive.errors import DatasetError, SchemaVersionError
-from datasets.candidates import CandidateSet
-from datasets.io import (
+from coactive.datasets.candidates import CandidateSet
+from coactive.datasets.io import (
     atomic_write_json,
     part_files,
     part_key,
@@ -48,7 +48,7 @@ from datasets.io import (
     write_parquet_atomic,
     write_table,
 )
-from datasets.schemas import (
+from coactive.datasets.schemas import (
     DATASET_TABLES,
     SCHEMA_VERSIONS,
     check_values,
@@ -58,7 +58,7 @@ from datasets.schemas import (
     table_to_trajectories,
     trajectories_to_table,
 )
-from simulation.trajectory import Trajectory
+from coactive.simulation.trajectory import Trajectory
 
 MANIFEST = "dataset.json"
 FORMAT = "coactive.dataset"
@@ -71,7 +71,7 @@ def _now() -> str:
 
 def _task_order(task_ids: Iterable[str]) -> list[str]:
     """Catalogue order (base tasks, then variants), unknown ids last in name order."""
-    from simulation.catalogue import catalogue
+    from coactive.simulation.catalogue import catalogue
 
     rank = {t.task_id: i for i, t in enumerate(catalogue(include_variants=True))}
     return sorted(set(task_ids), key=lambda t: (rank.get(t, len(rank)), t))
@@ -281,7 +281,7 @@ class Dataset:
 
     def candidate_set(self, task_id: str, with_trajectories: bool = False) -> CandidateSet:
         """The candidates of ``task_id`` with their features (and geometry, if asked)."""
-        from simulation.catalogue import get_task
+        from coactive.simulation.catalogue import get_task
 
         feats = (
             read_part(self.part_path("features", task_id), "features")

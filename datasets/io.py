@@ -8,7 +8,7 @@ end in ``.parquet``, so a ``*.parquet`` glob skips them too), is fsynced and the
 ``os.replace``d into place, and the directory is fsynced: a crash at any point leaves either
 the old file or the new one, never a torn one.
 
-Readers check each file's schema name and version (:func:`datasets.schemas.check_schema`).
+Readers check each file's schema name and version (:func:`coactive.datasets.schemas.check_schema`).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import pyarrow.parquet as pq
 from coactive.atomic import atomic_write_bytes, atomic_write_json  # re-exported for tables' users
 from coactive.atomic import fsync_dir as _fsync_dir
 from coactive.errors import DatasetError
-from datasets.schemas import check_schema, conform, schema
+from coactive.datasets.schemas import check_schema, conform, schema
 
 PART_PREFIX = "part-"
 PART_SUFFIX = ".parquet"

@@ -23,8 +23,8 @@ import numpy as np
 import pyarrow as pa
 
 from coactive.errors import DatasetError, SchemaVersionError
-from simulation.feature_layout import FEATURE_GROUPS, PHI_DIM, PHI_E_DIM, PHI_O_DIM
-from simulation.trajectory import Trajectory
+from coactive.simulation.feature_layout import FEATURE_GROUPS, PHI_DIM, PHI_E_DIM, PHI_O_DIM
+from coactive.simulation.trajectory import Trajectory
 
 SCHEMA_KEY = b"coactive.schema"
 VERSION_KEY = b"coactive.version"

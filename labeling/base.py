@@ -3,7 +3,7 @@
 - :class:`PreferenceModel`: a hidden scoring function s*(x, y) over a task's candidates. Only
   simulated users hold one; learners never see it (they see phi and the feedback).
 - :class:`FeedbackSource`: anything that answers a ranked list with a
-  :class:`~labeling.feedback.FeedbackEvent` (a simulated user here, the web service for people).
+  :class:`~coactive.labeling.feedback.FeedbackEvent` (a simulated user here, the web service for people).
 - :class:`Labeller`: anything that rates a task's candidates 1-5 (a simulated Likert labeller,
   or a person through the web service).
 
@@ -23,10 +23,10 @@ import numpy as np
 from coactive.errors import ConfigError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from datasets.candidates import CandidateSet
-    from labeling.feedback import FeedbackEvent
-    from simulation.tasks import Task
-    from simulation.trajectory import Trajectory
+    from coactive.datasets.candidates import CandidateSet
+    from coactive.labeling.feedback import FeedbackEvent
+    from coactive.simulation.tasks import Task
+    from coactive.simulation.trajectory import Trajectory
 
 
 class PreferenceModel(ABC):

@@ -1,6 +1,6 @@
 """Contract checkers for simulated users, after Gymnasium's ``env_checker``.
 
-- :func:`check_user`: run one feedback round through any :class:`~labeling.base.FeedbackSource`
+- :func:`check_user`: run one feedback round through any :class:`~coactive.labeling.base.FeedbackSource`
   and check the event: ids belong to the set, the recorded alpha and xi agree with the recorded
   scores, the scores agree with the user's model, and skipped/satisfied mean what they say.
 - :func:`check_determinism`: the same seed twice gives the same events.
@@ -17,11 +17,11 @@ from collections.abc import Callable
 import numpy as np
 
 from coactive.errors import CoactiveError
-from labeling.base import FeedbackSource
-from labeling.feedback import KINDS, FeedbackEvent, achieved_alpha, slack
-from simulation.feature_layout import PHI_DIM
-from simulation.tasks import Task
-from simulation.trajectory import Trajectory
+from coactive.labeling.base import FeedbackSource
+from coactive.labeling.feedback import KINDS, FeedbackEvent, achieved_alpha, slack
+from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.tasks import Task
+from coactive.simulation.trajectory import Trajectory
 
 
 class ContractError(CoactiveError, AssertionError):
@@ -164,8 +164,8 @@ def synthetic_candidate_set(task: Task, n: int, rng: np.random.Generator):
 
     The trajectories are geometric only (no arm reaching them; joint paths are random smooth
     curves within the limits): enough for the expert's judgement and the checkers."""
-    from datasets.candidates import CandidateSet
-    from labeling.preferences import JOINT_LOWER, JOINT_UPPER
+    from coactive.datasets.candidates import CandidateSet
+    from coactive.labeling.preferences import JOINT_LOWER, JOINT_UPPER
 
     n_wp = 30
     t = np.linspace(0.0, 1.0, n_wp)

@@ -37,9 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sim.set_defaults(func=_simulate)
     label.set_defaults(func=lambda args: (label.print_help(), 2)[1])
     try:
-        from labeling import service_cli
+        from coactive.labeling import service_cli
     except ModuleNotFoundError as exc:
-        if exc.name != "labeling.service_cli":
+        if exc.name != "coactive.labeling.service_cli":
             raise
     else:
         service_cli.register_label(label_sub)
@@ -49,9 +49,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from datasets import Dataset
-    from labeling.likert import label_dataset, rating_histogram
-    from labeling.preferences import PERSONAS
+    from coactive.datasets import Dataset
+    from coactive.labeling.likert import label_dataset, rating_histogram
+    from coactive.labeling.preferences import PERSONAS
 
     if args.user == "expert" and args.persona not in PERSONAS:
         print(f"unknown persona {args.persona!r}; known: {', '.join(PERSONAS)}")

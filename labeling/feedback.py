@@ -9,7 +9,7 @@ Three kinds, as the paper's users gave them (section 3) plus the analysis's idea
   for a requested alpha and slack xi drawn from an exponential distribution.
 
 Noise knobs (:class:`NoiseModel`), after B-Pref's simulated teachers. They all act on scores
-**normalised by the task's spread** (worst candidate 0, best 1, :func:`labeling.base.normalised`),
+**normalised by the task's spread** (worst candidate 0, best 1, :func:`coactive.labeling.base.normalised`),
 so "sigma 0.1" means a tenth of the worst-to-best distance for every task and user (a
 temperature on an unscaled utility would make a user with large scores nearly deterministic):
 
@@ -39,13 +39,13 @@ import numpy as np
 
 from coactive.errors import CoactiveError, ConfigError
 from coactive.seeding import derive_seed, np_random
-from labeling.base import FeedbackSource, PreferenceModel, normalised, spread
-from simulation.feature_layout import PHI_DIM
-from simulation.trajectory import Trajectory
+from coactive.labeling.base import FeedbackSource, PreferenceModel, normalised, spread
+from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
-    from datasets.candidates import CandidateSet
-    from simulation.tasks import Task
+    from coactive.datasets.candidates import CandidateSet
+    from coactive.simulation.tasks import Task
 
 KINDS: tuple[str, ...] = ("rerank", "zerog", "alpha", "none")
 """Feedback kinds an event can carry (``none``: the user gave no feedback)."""
@@ -199,7 +199,7 @@ Featurizer = Callable[["Task", Sequence[Trajectory]], np.ndarray]
 
 
 def default_featurizer(task: Task, trajectories: Sequence[Trajectory]) -> np.ndarray:
-    from simulation.features import featurize
+    from coactive.simulation.features import featurize
 
     return featurize(task, list(trajectories)).phi
 
@@ -209,7 +209,7 @@ class SimulatedUser(FeedbackSource):
 
     Parameters
     ----------
-    preference: the hidden s* (an :class:`~labeling.preferences.ExpertUser` or ``LinearUser``).
+    preference: the hidden s* (an :class:`~coactive.labeling.preferences.ExpertUser` or ``LinearUser``).
     feedback: ``rerank``, ``zerog`` or ``alpha``.
     alpha: the requested alpha in (0, 1] (recorded for every mode; the target for ``alpha``).
     noise: the noise knobs.
@@ -219,7 +219,7 @@ class SimulatedUser(FeedbackSource):
     seed: seeds the generator used when ``feedback`` is called without one.
     editor: proposes zero-G edits of a trajectory (default :class:`ZeroGEditor`,
         needs the Baxter model and planner).
-    featurizer: phi of new trajectories (default :func:`simulation.features.featurize`).
+    featurizer: phi of new trajectories (default :func:`coactive.simulation.features.featurize`).
     depth: how many trajectories below the top a re-ranking user watches before giving up
         (None: the whole list). People watch a few videos, not eighty; with a depth, a
         ``rerank+zerog`` study falls back to zero-G when none of them is better.
@@ -505,13 +505,13 @@ class ZeroGEditor(ZeroGEditorLike):
 
     def propose(self, task: Task, y: Trajectory, rng: np.random.Generator) -> list[Trajectory]:
         from coactive.errors import PlanningError, UnreachablePoseError
-        from simulation.planner import (
+        from coactive.simulation.planner import (
             default_arm,
             first_collision,
             plan_between,
             trajectory_from_waypoints,
         )
-        from simulation.robot import scene_for
+        from coactive.simulation.robot import scene_for
 
         arm = default_arm(task)
         scene = scene_for(task, arm)

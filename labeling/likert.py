@@ -30,12 +30,12 @@ import numpy as np
 
 from coactive.errors import ConfigError
 from coactive.seeding import derive_seed, np_random
-from labeling.base import Labeller, PreferenceModel, normalised
+from coactive.labeling.base import Labeller, PreferenceModel, normalised
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow as pa
 
-    from datasets.candidates import CandidateSet
+    from coactive.datasets.candidates import CandidateSet
 
 METHODS = ("robust", "affine", "quantile")
 ROBUST_LOW_PERCENTILE = 10.0
@@ -99,15 +99,15 @@ def label_dataset(
     task_ids: Iterable[str] | None = None,
     write: bool = True,
 ) -> pa.Table:
-    """Rate every candidate of ``dataset`` (a :class:`datasets.Dataset`) and append the ratings
+    """Rate every candidate of ``dataset`` (a :class:`coactive.datasets.Dataset`) and append the ratings
     to its ``labels`` table (source ``simulated``); returns the table written.
 
     ``user``: ``expert`` (with ``persona``), ``linear`` (w* from ``seed``) or a model.
     """
     import pyarrow as pa
 
-    from datasets.schemas import schema
-    from labeling.preferences import ExpertUser, make_user
+    from coactive.datasets.schemas import schema
+    from coactive.labeling.preferences import ExpertUser, make_user
 
     model = make_user(user, persona=persona, seed=seed) if isinstance(user, str) else user
     persona_name = model.persona.name if isinstance(model, ExpertUser) else None

@@ -6,7 +6,7 @@ positions, the person, the arm's joints and, optionally, its forward kinematics)
 phi, and its terms are deliberately nonlinear (hinges at thresholds, maxima over time,
 products of attributes and geometry, a spill step), so that it is not a linear function of the
 learners' features and the benchmark is not circular. Its geometry is computed here from the
-task's primitives, independently of :mod:`simulation.features`.
+task's primitives, independently of :mod:`coactive.simulation.features`.
 
 Terms (each a non-negative cost, 0 for a perfect trajectory; s* = -sum_g weight_g cost_g):
 
@@ -44,13 +44,13 @@ import numpy as np
 
 from coactive.errors import ConfigError
 from coactive.seeding import np_random
-from labeling.base import PreferenceModel
-from simulation.feature_layout import PHI_DIM
-from simulation.tasks import Shape, Task
-from simulation.trajectory import Trajectory
+from coactive.labeling.base import PreferenceModel
+from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.tasks import Shape, Task
+from coactive.simulation.trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
-    from datasets.candidates import CandidateSet
+    from coactive.datasets.candidates import CandidateSet
 
 TERMS: tuple[str, ...] = (
     "person",
@@ -432,7 +432,7 @@ class ExpertUser(PreferenceModel):
 
 @lru_cache(maxsize=2)
 def _arm(side: str):
-    from simulation.robot import BaxterArm
+    from coactive.simulation.robot import BaxterArm
 
     return BaxterArm(side)
 
@@ -486,7 +486,7 @@ class LinearUser(PreferenceModel):
         if gamma != 1.0:
             raise ConfigError("the linear user scores whole trajectories only (no myopia)")
         if phi is None:
-            from simulation.features import featurize
+            from coactive.simulation.features import featurize
 
             phi = featurize(task, list(trajectories)).phi
         phi = np.asarray(phi, dtype=np.float64)

@@ -7,7 +7,7 @@
 - ``coactive labels export --dataset DIR --out FILE.csv|FILE.parquet``
 
 ``labeling.cli`` calls :func:`register_label` (for ``serve`` under ``coactive label``) and
-:func:`register` (for ``labellers`` and ``labels``). ``python -m labeling.service_cli`` runs
+:func:`register` (for ``labellers`` and ``labels``). ``python -m coactive.labeling.service_cli`` runs
 the same commands without the rest of the CLI.
 """
 
@@ -73,7 +73,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from labeling.service.app import create_app
+    from coactive.labeling.service.app import create_app
 
     app = create_app(
         args.dataset, ratings_per_trajectory=args.ratings_per_trajectory,
@@ -87,7 +87,7 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _add_labeller(args: argparse.Namespace) -> int:
-    from labeling.service.auth import add_labeller
+    from coactive.labeling.service.auth import add_labeller
 
     token = add_labeller(args.dataset, args.name, admin=args.admin)
     print(token)
@@ -95,8 +95,8 @@ def _add_labeller(args: argparse.Namespace) -> int:
 
 
 def _stats(args: argparse.Namespace) -> int:
-    from labeling.service.agreement import label_stats
-    from labeling.service.store import read_snapshot
+    from coactive.labeling.service.agreement import label_stats
+    from coactive.labeling.service.store import read_snapshot
 
     stats = label_stats(read_snapshot(args.dataset, "labels"),
                         read_snapshot(args.dataset, "feedback"))
@@ -128,8 +128,8 @@ def _stats(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from coactive.errors import ConfigError
-    from datasets.io import atomic_write_bytes, write_parquet_atomic
-    from labeling.service.store import read_snapshot
+    from coactive.datasets.io import atomic_write_bytes, write_parquet_atomic
+    from coactive.labeling.service.store import read_snapshot
 
     suffix = args.out.suffix.lower()
     if suffix not in (".csv", ".parquet"):
@@ -150,10 +150,10 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m labeling.service_cli label serve ...`` / ``labellers add`` / ``labels ...``."""
+    """``python -m coactive.labeling.service_cli label serve ...`` / ``labellers add`` / ``labels ...``."""
     from coactive.errors import CoactiveError
 
-    parser = argparse.ArgumentParser(prog="python -m labeling.service_cli")
+    parser = argparse.ArgumentParser(prog="python -m coactive.labeling.service_cli")
     sub = parser.add_subparsers(dest="command", metavar="JOB")
     label = sub.add_parser("label", help="the labelling service")
     register_label(label.add_subparsers(dest="label_command", metavar="COMMAND"))

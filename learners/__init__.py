@@ -6,15 +6,15 @@ Geometric baselines behind one scikit-learn-style interface (:class:`Learner`: `
 checker; and :func:`make_learner` for the public names study results use.
 """
 
-from learners.base import Learner, stable_rank
-from learners.baselines import Geometric, ManualPlanner
-from learners.checks import check_learner
-from learners.metrics import average_regret, ndcg_at_k, ndcg_from_scores, regret
-from learners.mmp import MMPOnline
-from learners.oracle import OracleSVM
-from learners.registry import LEARNER_NAMES, make_learner
-from learners.scaling import FeatureScaler
-from learners.tpp import TPP
+from coactive.learners.base import Learner, stable_rank
+from coactive.learners.baselines import Geometric, ManualPlanner
+from coactive.learners.checks import check_learner
+from coactive.learners.metrics import average_regret, ndcg_at_k, ndcg_from_scores, regret
+from coactive.learners.mmp import MMPOnline
+from coactive.learners.oracle import OracleSVM
+from coactive.learners.registry import LEARNER_NAMES, make_learner
+from coactive.learners.scaling import FeatureScaler
+from coactive.learners.tpp import TPP
 
 __all__ = [
     "LEARNER_NAMES",

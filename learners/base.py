@@ -23,8 +23,8 @@ from sklearn.base import BaseEstimator
 from sklearn.base import clone as sk_clone
 
 from coactive.errors import ConfigError
-from datasets.candidates import CandidateSet
-from simulation.feature_layout import PHI_DIM
+from coactive.datasets.candidates import CandidateSet
+from coactive.simulation.feature_layout import PHI_DIM
 
 FeedbackRecord = tuple[CandidateSet, int, np.ndarray]
 """One past interaction: (the candidate set ranked, index shown, phi of the feedback (219,))."""
@@ -91,7 +91,7 @@ def check_ratings(candidate_sets: Sequence[CandidateSet], ratings) -> list[np.nd
 class Learner(BaseEstimator, ABC):
     """Ranks a task's candidate trajectories and (for the online learners) learns from feedback."""
 
-    #: Public name stem (see :mod:`learners.registry`); subclasses refine :attr:`name`.
+    #: Public name stem (see :mod:`coactive.learners.registry`); subclasses refine :attr:`name`.
     _base_name: str = "learner"
 
     @property
@@ -102,7 +102,7 @@ class Learner(BaseEstimator, ABC):
     def fit(self, candidate_sets: Sequence[CandidateSet], ratings=None) -> Learner:
         """Batch training on labelled candidate sets. The default does nothing and records nothing.
 
-        Only :class:`learners.oracle.OracleSVM` learns from ratings; the online learners are
+        Only :class:`coactive.learners.oracle.OracleSVM` learns from ratings; the online learners are
         pre-trained from feedback with :meth:`fit_feedback` instead.
         """
         return self

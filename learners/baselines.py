@@ -31,10 +31,10 @@ from __future__ import annotations
 import numpy as np
 
 from coactive.errors import ConfigError
-from datasets.candidates import CandidateSet
-from learners.base import Learner
-from simulation.tasks import Person, Task
-from simulation.trajectory import Trajectory
+from coactive.datasets.candidates import CandidateSet
+from coactive.learners.base import Learner
+from coactive.simulation.tasks import Person, Task
+from coactive.simulation.trajectory import Trajectory
 
 
 def _need_trajectories(cs: CandidateSet, who: str) -> tuple[Trajectory, ...]:

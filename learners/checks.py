@@ -23,11 +23,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from coactive.errors import ContractError
-from datasets.candidates import CandidateSet
-from learners.base import Learner, learned_attributes
-from simulation.catalogue import catalogue
-from simulation.feature_layout import PHI_DIM
-from simulation.trajectory import Trajectory
+from coactive.datasets.candidates import CandidateSet
+from coactive.learners.base import Learner, learned_attributes
+from coactive.simulation.catalogue import catalogue
+from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.trajectory import Trajectory
 
 
 def _fail(what: str, learner: object) -> None:

@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from coactive.errors import ConfigError
-from datasets.candidates import CandidateSet
-from learners.base import Learner, check_feedback, resolve_initial_weights
-from simulation.feature_layout import group_slice
+from coactive.datasets.candidates import CandidateSet
+from coactive.learners.base import Learner, check_feedback, resolve_initial_weights
+from coactive.simulation.feature_layout import group_slice
 
 C_GRID: tuple[float, ...] = (1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
 """The default grid for choosing C in hindsight."""

@@ -27,9 +27,9 @@ from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
 from coactive.errors import ConfigError, NotFittedError
-from datasets.candidates import CandidateSet
-from learners.base import Learner, check_ratings
-from simulation.feature_layout import group_slice
+from coactive.datasets.candidates import CandidateSet
+from coactive.learners.base import Learner, check_ratings
+from coactive.simulation.feature_layout import group_slice
 
 
 class _PairwiseSquaredHinge:

@@ -1,7 +1,7 @@
 """Make a learner from its public name, the name that study results record.
 
 Names: ``tpp`` (all features), ``tpp:<group>`` for each feature group of
-:data:`simulation.feature_layout.GROUP_NAMES`, ``mmp-online``, ``oracle-svm``, ``manual``,
+:data:`coactive.simulation.feature_layout.GROUP_NAMES`, ``mmp-online``, ``oracle-svm``, ``manual``,
 ``geometric``, and the pre-trained variants ``tpp-pretrained``, ``tpp:<group>-pretrained`` and
 ``mmp-online-pretrained``. A pre-trained variant needs its prior: ``initial_weights=`` (weights
 learned elsewhere) or ``history=`` (other tasks' feedback, an iterable of
@@ -12,12 +12,12 @@ for one with neither is an error rather than a silently untrained learner.
 from __future__ import annotations
 
 from coactive.errors import ConfigError
-from learners.base import Learner
-from learners.baselines import Geometric, ManualPlanner
-from learners.mmp import MMPOnline
-from learners.oracle import OracleSVM
-from learners.tpp import TPP
-from simulation.feature_layout import GROUP_NAMES
+from coactive.learners.base import Learner
+from coactive.learners.baselines import Geometric, ManualPlanner
+from coactive.learners.mmp import MMPOnline
+from coactive.learners.oracle import OracleSVM
+from coactive.learners.tpp import TPP
+from coactive.simulation.feature_layout import GROUP_NAMES
 
 PRETRAINED_SUFFIX = "-pretrained"
 

@@ -20,8 +20,8 @@ from dataclasses import replace
 import numpy as np
 
 from coactive.errors import ConfigError, NotFittedError
-from datasets.candidates import CandidateSet
-from simulation.feature_layout import PHI_DIM
+from coactive.datasets.candidates import CandidateSet
+from coactive.simulation.feature_layout import PHI_DIM
 
 
 class FeatureScaler:

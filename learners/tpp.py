@@ -2,7 +2,7 @@
 
 w_O and w_E start at zero (or at given initial weights, the pre-trained variant); after the
 user answers the shown trajectory y_t with ybar_t, ``w += phi(x, ybar_t) - phi(x, y_t)``, on the
-learner's feature group only (``features`` names a group of :mod:`simulation.feature_layout`
+learner's feature group only (``features`` names a group of :mod:`coactive.simulation.feature_layout`
 or ``all``). Since the update of [w_O | w_E] on the concatenated vector is the two updates of
 Algorithm 1 side by side, one vector ``w_`` holds both.
 
@@ -24,9 +24,9 @@ import weakref
 
 import numpy as np
 
-from datasets.candidates import CandidateSet
-from learners.base import Learner, check_feedback, resolve_initial_weights, stable_rank
-from simulation.feature_layout import group_slice
+from coactive.datasets.candidates import CandidateSet
+from coactive.learners.base import Learner, check_feedback, resolve_initial_weights, stable_rank
+from coactive.simulation.feature_layout import group_slice
 
 GRAM_MAX = 4096
 """Largest candidate set whose Gram matrix TPP caches (4096^2 float64 = 128 MiB)."""

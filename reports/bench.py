@@ -60,7 +60,7 @@ def peak_rss_mib() -> float:
 
 
 def _modules(only: list[str] | None):
-    import reports.benchmarks as pkg
+    import coactive.reports.benchmarks as pkg
 
     for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda m: m.name):
         if not info.name.startswith("bench_"):
@@ -68,11 +68,11 @@ def _modules(only: list[str] | None):
         short = info.name.removeprefix("bench_")
         if only and short not in only:
             continue
-        yield short, importlib.import_module(f"reports.benchmarks.{info.name}")
+        yield short, importlib.import_module(f"coactive.reports.benchmarks.{info.name}")
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m reports.bench", description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m coactive.reports.bench", description=__doc__)
     parser.add_argument("only", nargs="*", help="benchmark modules to run (default: all)")
     args = parser.parse_args(argv)
     from rich.console import Console

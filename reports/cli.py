@@ -68,7 +68,7 @@ _OVERRIDES = ("algorithms", "user", "personas", "alphas", "noises", "feedback", 
 def _study(args) -> int:
     from tqdm import tqdm
 
-    from reports.study import load_config, run_study
+    from coactive.reports.study import load_config, run_study
 
     cfg = load_config(args.preset, args.config,
                       {k: getattr(args, k) for k in _OVERRIDES if getattr(args, k) is not None})
@@ -93,7 +93,7 @@ def _study(args) -> int:
 
 
 def _report(args) -> int:
-    from reports.report import build_report
+    from coactive.reports.report import build_report
 
     rep = build_report(args.run)
     print(f"report: {rep.markdown} and {rep.html} ({len(rep.figures)} figures)")
@@ -103,7 +103,7 @@ def _report(args) -> int:
 
 
 def _view(args) -> int:
-    from reports.recording import view_trajectory
+    from coactive.reports.recording import view_trajectory
 
     info = view_trajectory(args.dataset, args.trajectory, save=args.save, spawn=args.spawn)
     where = args.save if args.save else "the Rerun viewer"

@@ -6,9 +6,9 @@ recording, so library code holds no global state and two recordings can be writt
 
 - :func:`log_trajectory`: the counter, the objects and the person as boxes, cylinders,
   spheres and capsules; Baxter drawn from its URDF's visual meshes (the decimated copies of
-  :func:`simulation.meshes.visual_urdf`, loaded with trimesh) placed by pinocchio's forward
+  :func:`coactive.simulation.meshes.visual_urdf`, loaded with trimesh) placed by pinocchio's forward
   kinematics at every waypoint on the ``time`` timeline, falling back to capsules between the
-  arm's landmarks (:meth:`simulation.robot.BaxterArm.fk`) when the meshes are unavailable; the
+  arm's landmarks (:meth:`coactive.simulation.robot.BaxterArm.fk`) when the meshes are unavailable; the
   item moving and its path as a line strip; and features over time as ``rr.Scalars``:
   the item's height above the counter, its tilt from upright, its clearance to the nearest
   object and its distance to the person.
@@ -146,7 +146,7 @@ def robot_visuals() -> tuple[_Visual, ...]:
     the meshes are read-only data, not state."""
     import trimesh
 
-    from simulation.meshes import visual_urdf
+    from coactive.simulation.meshes import visual_urdf
 
     root = ET.parse(visual_urdf(decimate=True)).getroot()
     out = []
@@ -181,7 +181,7 @@ def robot_visuals() -> tuple[_Visual, ...]:
 def _full_model():
     import pinocchio as pin
 
-    from simulation.assets import baxter_urdf
+    from coactive.simulation.assets import baxter_urdf
 
     return pin.buildModelFromUrdf(str(baxter_urdf()))
 
@@ -189,10 +189,10 @@ def _full_model():
 def link_placements(side: str, waypoints: np.ndarray,
                     links: Sequence[str]) -> dict[str, np.ndarray]:
     """(N, 4, 4) world placement of each of ``links`` at each arm configuration, with every
-    other joint at the arm's rest pose (:data:`simulation.robot.REST_POSE`)."""
+    other joint at the arm's rest pose (:data:`coactive.simulation.robot.REST_POSE`)."""
     import pinocchio as pin
 
-    from simulation.robot import ARM_JOINTS, REST_POSE
+    from coactive.simulation.robot import ARM_JOINTS, REST_POSE
 
     model = _full_model()
     data = model.createData()
@@ -242,7 +242,7 @@ def log_robot(stream: Any, side: str, waypoints: np.ndarray, times: np.ndarray,
                 T = place[ln][i]
                 stream.log(entity(root, ln), rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
         return "meshes"
-    from simulation.robot import BaxterArm
+    from coactive.simulation.robot import BaxterArm
 
     fr = BaxterArm(side).fk(waypoints)
     for i, t in enumerate(times):
@@ -349,7 +349,7 @@ def view_trajectory(dataset_dir: str | Path, trajectory_id: str, *, save: str | 
                     spawn: bool = False, robot: bool = True) -> dict[str, Any]:
     """``coactive view``: log ``trajectory_id`` of the dataset to ``save`` (an .rrd file) or
     to a spawned viewer. Returns what was logged."""
-    from datasets import Dataset
+    from coactive.datasets import Dataset
 
     if (save is None) == (not spawn):
         raise ConfigError("give exactly one of save= (an .rrd path) or spawn=True")
@@ -378,12 +378,12 @@ def view_trajectory(dataset_dir: str | Path, trajectory_id: str, *, save: str | 
 
 def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = None) -> Path:
     """Write the study's recording (default ``RUN/study.rrd``, written to a temporary file and
-    renamed into place). ``ctx``: the :class:`reports.study.StudyContext` whose candidate sets
+    renamed into place). ``ctx``: the :class:`coactive.reports.study.StudyContext` whose candidate sets
     hold the trajectories; without one, the trajectories are read from the study's dataset."""
     import os
 
     rr = _rr()
-    from reports.study import read_rounds, read_study, read_trace
+    from coactive.reports.study import read_rounds, read_study, read_trace
 
     run = Path(run)
     out = Path(path) if path is not None else run / "study.rrd"
@@ -393,7 +393,7 @@ def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = 
     if ctx is not None:
         sets = ctx.sets
     else:
-        from datasets import Dataset
+        from coactive.datasets import Dataset
 
         ds = Dataset(read_study(run)["dataset"])
         wanted = sorted(set(trace["task_id"]))[:MAX_PROPOSAL_CELLS]

@@ -13,7 +13,7 @@
 Statistics: a figure "over seeds" is first averaged within each seed (over the tasks and
 rounds it covers), then the mean and 95% t-interval are taken across seeds; comparisons
 between algorithms are paired by seed (the simulated user's randomness is the same for every
-algorithm in a seed, see :mod:`reports.study`).
+algorithm in a seed, see :mod:`coactive.reports.study`).
 """
 
 from __future__ import annotations
@@ -604,8 +604,8 @@ def _t1_cell(v: tuple[float, float, float, float] | None) -> str:
 
 def build_report(run: str | Path) -> Report:
     """Write RUN/report.md, RUN/report.html, RUN/figures/*.png and RUN/verdicts.json."""
-    from datasets.io import atomic_write_bytes, atomic_write_json
-    from reports.study import read_cells, read_rounds, read_study
+    from coactive.datasets.io import atomic_write_bytes, atomic_write_json
+    from coactive.reports.study import read_cells, read_rounds, read_study
 
     run = Path(run)
     study = read_study(run)

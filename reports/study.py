@@ -1,11 +1,11 @@
 """Regret studies: a grid of cells (algorithm x user x alpha x noise x task x seed) run on Ray.
 
-A :class:`StudyConfig` says what to run (a preset from :mod:`reports.presets` gives the base, a
+A :class:`StudyConfig` says what to run (a preset from :mod:`coactive.reports.presets` gives the base, a
 TOML file refines it, flags win over both). :func:`build_grid` turns it into :class:`Cell`\\ s;
 :func:`run_cell` plays one cell's rounds; :func:`run_study` runs the cells that are not done yet
 (batched into Ray tasks, so Ray's per-task overhead does not dominate), and writes
 
-- ``RUN/rounds``: the shared ``rounds`` table (:mod:`datasets.schemas`), one row per cell and
+- ``RUN/rounds``: the shared ``rounds`` table (:mod:`coactive.datasets.schemas`), one row per cell and
   round;
 - ``RUN/trace``: per cell and round, what the robot showed and what the user answered (top
   trajectory id, feedback kind and id, skipped, satisfied);
@@ -84,16 +84,16 @@ class StudyConfig:
     study: str = "custom"
     """The study's name (the ``study`` column)."""
     algorithms: tuple[str, ...] = ("tpp",)
-    """Learner names of :func:`learners.registry.make_learner`."""
+    """Learner names of :func:`coactive.learners.registry.make_learner`."""
     user: str = "expert"
     """``expert`` (the simulated expert, geometric judgement) or ``linear`` (hidden w*)."""
     personas: tuple[str, ...] = ("default",)
-    """Expert personas (:data:`labeling.preferences.PERSONAS`); ignored for the linear user."""
+    """Expert personas (:data:`coactive.labeling.preferences.PERSONAS`); ignored for the linear user."""
     alphas: tuple[float, ...] = (1.0,)
     """Requested informativeness of the feedback, each in (0, 1]."""
     noises: tuple[float, ...] = (0.0,)
     """Feedback noise levels: the sd of the user's perception noise on scores normalised over
-    the task's candidates (:class:`labeling.feedback.NoiseModel` ``sigma``), each >= 0."""
+    the task's candidates (:class:`coactive.labeling.feedback.NoiseModel` ``sigma``), each >= 0."""
     slack: float = 0.0
     """Mean of the exponential slack the ``alpha`` user draws (in units of the task's spread)."""
     satisfied_tol: float = 0.0
@@ -228,7 +228,7 @@ def load_config(
     ``algorithms = ["tpp", "mmp-online"]``, ``alphas = [0.25, 1.0]``, ``rounds = 100``; it may
     name its own ``preset``. Unknown keys raise :class:`ConfigError`.
     """
-    from reports.presets import preset
+    from coactive.reports.presets import preset
 
     fields: dict[str, Any] = {}
     file_fields: dict[str, Any] = {}
@@ -414,8 +414,8 @@ def _labels_gains(dataset: Any,
 
 
 def _scale(sets: Sequence[Any]) -> tuple[dict[str, Any], Any]:
-    """One :class:`learners.scaling.FeatureScaler` fitted on every set, applied to each."""
-    from learners.scaling import FeatureScaler
+    """One :class:`coactive.learners.scaling.FeatureScaler` fitted on every set, applied to each."""
+    from coactive.learners.scaling import FeatureScaler
 
     scaler = FeatureScaler().fit(list(sets))
     return {cs.task_id: scaler.transform(cs) for cs in sets}, scaler
@@ -427,23 +427,23 @@ class ScaledFeaturizer:
     the same units as the candidates' (picklable, for Ray)."""
 
     scaler: Any
-    """The fitted :class:`learners.scaling.FeatureScaler`."""
+    """The fitted :class:`coactive.learners.scaling.FeatureScaler`."""
 
     def __call__(self, task: Any, trajectories: Sequence[Any]) -> np.ndarray:
-        from labeling.feedback import default_featurizer
+        from coactive.labeling.feedback import default_featurizer
 
         return self.scaler.transform_phi(default_featurizer(task, trajectories))
 
 
 def build_context(config: StudyConfig, dataset_dir: str | Path) -> tuple[StudyContext, list[Cell]]:
     """Load the dataset, check the study against it, scale features and compute gains."""
-    from datasets import Dataset
+    from coactive.datasets import Dataset
 
     ds = Dataset(dataset_dir)
     if "zerog" in config.feedback:
         try:  # the zero-G editor needs the Baxter model and OMPL
-            import simulation.planner  # noqa: F401
-            from labeling.feedback import ZeroGEditor  # noqa: F401
+            import coactive.simulation.planner  # noqa: F401
+            from coactive.labeling.feedback import ZeroGEditor  # noqa: F401
         except ImportError as exc:
             raise ConfigError(
                 f"feedback {config.feedback!r} needs the zero-G editor "
@@ -491,7 +491,7 @@ class CachedPreference:
     """
 
     def __new__(cls, model: Any, scores: Mapping[str, float]):
-        from labeling.base import PreferenceModel
+        from coactive.labeling.base import PreferenceModel
 
         # Built as a subclass of PreferenceModel at call time so that importing this module
         # does not import labeling (and SimulatedUser's isinstance check holds).
@@ -536,21 +536,21 @@ def _cached_class(base: type) -> type:
 
 
 def _expert(persona: str | None) -> Any:
-    from labeling.preferences import ExpertUser
+    from coactive.labeling.preferences import ExpertUser
 
     return ExpertUser(persona=persona or "default")
 
 
 def _linear(seed: int) -> Any:
-    from labeling.preferences import LinearUser
+    from coactive.labeling.preferences import LinearUser
 
     return LinearUser(seed=derive_seed(seed, "linear-user"))
 
 
 def _likert(scores: np.ndarray, cs: Any, pref: Any = None) -> np.ndarray:
     """Noiseless 1-5 gains of scores s* over a task's candidates (worst 1, best 5)."""
-    from labeling.likert import LikertLabeller
-    from labeling.preferences import LinearUser
+    from coactive.labeling.likert import LikertLabeller
+    from coactive.labeling.preferences import LinearUser
 
     lab = LikertLabeller(pref if pref is not None else LinearUser(seed=0), noise=0.0)
     return lab.rate(cs, np.asarray(scores, dtype=np.float64)).astype(np.float64)
@@ -558,7 +558,7 @@ def _likert(scores: np.ndarray, cs: Any, pref: Any = None) -> np.ndarray:
 
 def _simulated_user(pref: Any, kind: str, alpha: float, noise: float, seed: int,
                     ctx: StudyContext) -> Any:
-    from labeling.feedback import NoiseModel, SimulatedUser
+    from coactive.labeling.feedback import NoiseModel, SimulatedUser
 
     cfg = ctx.config
     return SimulatedUser(pref, feedback=kind, alpha=alpha, noise=NoiseModel(sigma=noise),
@@ -569,19 +569,19 @@ def _simulated_user(pref: Any, kind: str, alpha: float, noise: float, seed: int,
 def _learner(name: str, c: float | None) -> Any:
     kw: dict[str, Any] = {} if c is None else {"C": c}
     try:
-        from learners.registry import make_learner
+        from coactive.learners.registry import make_learner
     except ModuleNotFoundError as exc:  # the registry is optional: build the classes directly
-        if exc.name != "learners.registry":
+        if exc.name != "coactive.learners.registry":
             raise
         return _learner_direct(name, kw)
     return make_learner(name, **kw)
 
 
 def _learner_direct(name: str, kw: dict[str, Any]) -> Any:
-    from learners.baselines import Geometric, ManualPlanner
-    from learners.mmp import MMPOnline
-    from learners.oracle import OracleSVM
-    from learners.tpp import TPP
+    from coactive.learners.baselines import Geometric, ManualPlanner
+    from coactive.learners.mmp import MMPOnline
+    from coactive.learners.oracle import OracleSVM
+    from coactive.learners.tpp import TPP
 
     if name == "tpp" or name.startswith("tpp:"):
         return TPP(features=name.partition(":")[2] or "all")
@@ -613,13 +613,13 @@ class CellResult:
 
 
 def stable_rank(scores: np.ndarray) -> np.ndarray:
-    from learners.base import stable_rank as rank
+    from coactive.learners.base import stable_rank as rank
 
     return np.asarray(rank(scores), dtype=np.int64)
 
 
 def _ndcg(ranking: np.ndarray, gains: np.ndarray, k: int) -> float:
-    from learners.metrics import ndcg_at_k
+    from coactive.learners.metrics import ndcg_at_k
 
     return float(ndcg_at_k(ranking, gains, k))
 
@@ -714,7 +714,7 @@ def _play(cell: Cell, ctx: StudyContext, c: float | None) -> CellResult:
             if cfg.until_satisfied:
                 break
     if cell.user == "linear":
-        from labeling.bound import regret_bound
+        from coactive.labeling.bound import regret_bound
 
         bound = np.asarray(regret_bound(None, max_norm, float(pref.norm_w_), cell.alpha,
                                         np.asarray(xis)), dtype=np.float64)
@@ -759,13 +759,13 @@ def _train_ratings(cell: Cell, ctx: StudyContext, pref: Any,
 
 
 def _row_norm_max(phi: np.ndarray, center: np.ndarray | None = None) -> float:
-    from labeling.bound import measured_R
+    from coactive.labeling.bound import measured_R
 
     return float(measured_R(phi, center))
 
 
 def _subset(cs: Any, idx: np.ndarray) -> Any:
-    from datasets.candidates import CandidateSet
+    from coactive.datasets.candidates import CandidateSet
 
     trajs = None if cs.trajectories is None else tuple(cs.trajectories[i] for i in idx)
     return CandidateSet(task=cs.task, trajectory_ids=tuple(cs.trajectory_ids[i] for i in idx),
@@ -812,13 +812,13 @@ _KEY_COLUMNS = ("algorithm", "persona", "alpha", "noise", "task_id", "seed")
 
 
 def _trace_schema():
-    from datasets.schemas import schema
+    from coactive.datasets.schemas import schema
 
     return schema("trace")
 
 
 def _cells_schema():
-    from datasets.schemas import schema
+    from coactive.datasets.schemas import schema
 
     return schema("cells")
 
@@ -844,7 +844,7 @@ def _write_batch(run: Path, batch_id: str, results: Sequence[CellResult],
 def _write_tables(run: Path, batch_id: str, results: Sequence[CellResult]) -> None:
     import pyarrow as pa
 
-    from datasets.io import part_name, write_parquet_atomic, write_table
+    from coactive.datasets.io import part_name, write_parquet_atomic, write_table
 
     rounds = [r for res in results for r in res.rounds]
     write_table(run / "rounds", batch_id, pa.Table.from_pylist(rounds), "rounds")
@@ -861,7 +861,7 @@ def _read_dir(directory: Path, schema: Any):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    from datasets.io import part_files
+    from coactive.datasets.io import part_files
 
     parts = part_files(directory)
     if not parts:
@@ -871,7 +871,7 @@ def _read_dir(directory: Path, schema: Any):
 
 def read_rounds(run: str | Path):
     """``RUN/rounds`` as a pandas DataFrame, sorted by cell and round."""
-    from datasets.io import read_table
+    from coactive.datasets.io import read_table
 
     df = read_table(Path(run) / "rounds", "rounds").to_pandas()
     return df.sort_values([*_KEY_COLUMNS, "round"], na_position="first").reset_index(drop=True)
@@ -901,7 +901,7 @@ def _clean_partial(run: Path) -> set[str]:
     """Remove parts of batches whose ``cells`` part is missing; return the done cell keys."""
     import pyarrow.parquet as pq
 
-    from datasets.io import part_files, part_key
+    from coactive.datasets.io import part_files, part_key
 
     done_batches = {part_key(p.name) for p in part_files(run / "cells")}
     for sub in ("rounds", "trace"):
@@ -949,7 +949,7 @@ def _batch_id(cells: Sequence[Cell]) -> str:
 
 def _write_manifest(run: Path, config: StudyConfig, dataset_dir: str | Path, n_cells: int) -> None:
     from coactive import __version__
-    from datasets.io import atomic_write_json
+    from coactive.datasets.io import atomic_write_json
 
     atomic_write_json(run / "study.json", {
         "config": config.to_dict(),
@@ -1007,7 +1007,7 @@ def run_study(
     select_mmp_in_hindsight(run, config)
     seconds = time.perf_counter() - start - ray_start
     if config.record:
-        from reports.recording import record_study
+        from coactive.reports.recording import record_study
 
         record_study(run, ctx)
     return StudyRun(run=run, cells_total=total, cells_run=len(todo), seconds=seconds,
@@ -1032,7 +1032,7 @@ def select_mmp_in_hindsight(run: str | Path, config: StudyConfig) -> dict[str, f
     import pandas as pd
     import pyarrow as pa
 
-    from datasets.io import part_name, write_parquet_atomic, write_table
+    from coactive.datasets.io import part_name, write_parquet_atomic, write_table
 
     run = Path(run)
     if config.mmp_c_selection != "study":
@@ -1087,7 +1087,7 @@ def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], workers: int
                 progress: Callable[[int, int], None] | None) -> tuple[int, float]:
     import ray
 
-    from datasets.build import start_ray
+    from coactive.datasets.build import start_ray
 
     address = ctx.config.ray_address or os.environ.get("RAY_ADDRESS")
     # A new local instance on loopback unless an address is given (the same rule as

@@ -16,7 +16,7 @@ from dataclasses import replace
 from functools import lru_cache
 
 from coactive.errors import UnknownTaskError
-from simulation.tasks import (
+from coactive.simulation.tasks import (
     VARIANT_KINDS,
     Counter,
     Item,

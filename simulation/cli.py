@@ -1,8 +1,8 @@
 """``coactive tasks`` and ``coactive sample``: the checkout catalogue and candidate trajectories.
 
-Thin handlers: parse, call :mod:`simulation.catalogue` / :mod:`simulation.planner`, print.
+Thin handlers: parse, call :mod:`coactive.simulation.catalogue` / :mod:`coactive.simulation.planner`, print.
 Pinocchio, coal and OMPL are imported inside the handlers so ``coactive --help`` stays fast.
-``coactive render`` lives in :mod:`simulation.render_cli` and is registered from here.
+``coactive render`` lives in :mod:`coactive.simulation.render_cli` and is registered from here.
 """
 
 from __future__ import annotations
@@ -44,9 +44,9 @@ def register(subparsers) -> None:
     s.set_defaults(func=_sample)
 
     try:
-        from simulation import render_cli
+        from coactive.simulation import render_cli
     except ModuleNotFoundError as exc:  # the renderer's CLI is optional
-        if exc.name != "simulation.render_cli":
+        if exc.name != "coactive.simulation.render_cli":
             raise
     else:
         render_cli.register(subparsers)
@@ -58,7 +58,7 @@ def _attrs(attributes) -> str:
 
 def task_rows(include_variants: bool) -> list[dict]:
     """The catalogue as plain records (what ``coactive tasks --json`` prints)."""
-    from simulation.catalogue import catalogue
+    from coactive.simulation.catalogue import catalogue
 
     rows = []
     for t in catalogue(include_variants=include_variants):
@@ -114,9 +114,9 @@ def _sample(args: argparse.Namespace) -> int:
     import numpy as np
 
     from coactive.errors import ConfigError
-    from simulation.catalogue import get_task
-    from simulation.planner import default_arm, sample_candidates
-    from simulation.robot import _quat_to_rot, scene_for
+    from coactive.simulation.catalogue import get_task
+    from coactive.simulation.planner import default_arm, sample_candidates
+    from coactive.simulation.robot import _quat_to_rot, scene_for
 
     if args.n < 1:
         raise ConfigError(f"-n must be at least 1, got {args.n}")

@@ -7,12 +7,12 @@ Declared once here so that features, datasets, learners and reports agree on it.
   carried item, f in (dx, dy, dz, below), flattened in C order.
 - phi_E (section 4.2), 75, in the paper's concatenation order: object-environment (20),
   object-trajectory (28), robot-arm (27). The order within each group, and one name per column,
-  are documented in :mod:`simulation.features` (``feature_names()``).
+  are documented in :mod:`coactive.simulation.features` (``feature_names()``).
 """
 
 from __future__ import annotations
 
-from simulation.tasks import ATTRIBUTES
+from coactive.simulation.tasks import ATTRIBUTES
 
 N_ATTR = len(ATTRIBUTES)
 OO_EDGE_FEATURES: tuple[str, ...] = ("dx", "dy", "dz", "below")

@@ -7,10 +7,10 @@ Two layers:
   :func:`object_object_features`, :func:`object_environment_features`,
   :func:`object_trajectory_features`, :func:`robot_arm_features`;
 - :func:`featurize`, which resamples a task's trajectories to a common time grid, asks
-  :class:`~simulation.robot.BaxterArm` and :class:`~simulation.scene.CheckoutScene` for the
+  :class:`~coactive.simulation.robot.BaxterArm` and :class:`~coactive.simulation.scene.CheckoutScene` for the
   geometry once for all of them, and concatenates the groups into a :class:`FeatureSet`.
 
-The layout (group sizes and slices) is :mod:`simulation.feature_layout`; :func:`feature_names`
+The layout (group sizes and slices) is :mod:`coactive.simulation.feature_layout`; :func:`feature_names`
 gives one name per column.
 
 Time sampling
@@ -84,7 +84,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coactive.errors import ConfigError
-from simulation.feature_layout import (
+from coactive.simulation.feature_layout import (
     FEATURE_GROUPS,
     N_ATTR,
     OBJ_ENV_DIM,
@@ -94,12 +94,12 @@ from simulation.feature_layout import (
     PHI_O_DIM,
     ROBOT_ARM_DIM,
 )
-from simulation.tasks import ATTRIBUTES, Task, attribute_vector
-from simulation.trajectory import Trajectory
+from coactive.simulation.tasks import ATTRIBUTES, Task, attribute_vector
+from coactive.simulation.trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
-    from simulation.robot import BaxterArm
-    from simulation.scene import CheckoutScene
+    from coactive.simulation.robot import BaxterArm
+    from coactive.simulation.scene import CheckoutScene
 
 N_SAMPLES = 48
 """Default number of uniform time samples per trajectory (three parts of 16)."""
@@ -409,7 +409,7 @@ class FeatureSet:
     trajectory_ids: tuple[str, ...]
     """Ids of the B trajectories, in the order of ``phi``'s rows."""
     phi: np.ndarray
-    """(B, 219) [phi_O | phi_E], layout in :mod:`simulation.feature_layout`."""
+    """(B, 219) [phi_O | phi_E], layout in :mod:`coactive.simulation.feature_layout`."""
     groups: dict[str, slice] = field(default_factory=lambda: dict(FEATURE_GROUPS))
     """Named column groups over ``phi`` (object-object, object-environment, ...)."""
     n_samples: int = N_SAMPLES
@@ -444,7 +444,7 @@ class FeatureSet:
 
     def group(self, name: str) -> np.ndarray:
         """The columns of group ``name`` (or ``all``)."""
-        from simulation.feature_layout import group_slice
+        from coactive.simulation.feature_layout import group_slice
 
         return self.phi[:, group_slice(name)]
 
@@ -480,11 +480,11 @@ def featurize(
             )
     if arm is None:
         # the per-process shared arm, so that the planner's cached scene is reused
-        from simulation.planner import default_arm
+        from coactive.simulation.planner import default_arm
 
         arm = default_arm(task)
     if scene is None:
-        from simulation.robot import scene_for
+        from coactive.simulation.robot import scene_for
 
         scene = scene_for(task, arm)
     b = len(trajectories)

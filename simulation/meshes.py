@@ -2,7 +2,7 @@
 
 Baxter's DAE visual meshes hold about 340k triangles (tens of thousands per link); on Mesa's
 lavapipe that, not the pixel count, is what makes a frame slow. :func:`visual_urdf` writes a
-copy of :func:`simulation.assets.baxter_urdf` whose ``<visual>`` meshes point at decimated
+copy of :func:`coactive.simulation.assets.baxter_urdf` whose ``<visual>`` meshes point at decimated
 ``.glb`` files (quadric decimation through trimesh and ``fast-simplification``). Only visuals
 change: every ``<collision>`` element, joint and inertial is copied as it is, and the planner's
 collision model (pinocchio + coal) never reads these files.
@@ -11,7 +11,7 @@ Both variants (``decimate=False`` too) also drop the two translucent red spheres
 draws around its head (``collision_head_link_*``): they mark a collision volume, not a part of
 the robot, and only clutter the picture.
 
-The output lives in :func:`simulation.assets.cache_dir` under a directory named by a hash of
+The output lives in :func:`coactive.simulation.assets.cache_dir` under a directory named by a hash of
 the source URDF, the mesh files' sizes and modification times, and the decimation settings.
 It is built in a temporary directory and renamed into place, so a rerun is instant and two
 processes building it at the same time never see a half-written copy.
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from coactive.errors import ConfigError
-from simulation.assets import baxter_urdf, cache_dir
+from coactive.simulation.assets import baxter_urdf, cache_dir
 
 _FORMAT_VERSION = 1
 """Bump when the output layout or the decimation recipe changes, to invalidate caches."""
@@ -170,7 +170,7 @@ def _build(out_dir: Path, root: ET.Element, decimate: bool, spec: DecimationSpec
 def visual_urdf(decimate: bool = True, spec: DecimationSpec = DEFAULT_DECIMATION) -> Path:
     """Path of a render-only Baxter URDF, decimated or with the original meshes.
 
-    Built once per cache key into :func:`simulation.assets.cache_dir` (atomically); later
+    Built once per cache key into :func:`coactive.simulation.assets.cache_dir` (atomically); later
     calls and later processes reuse it.
     """
     src = baxter_urdf()

@@ -30,10 +30,10 @@ import numpy as np
 
 from coactive.errors import ConfigError, PlanningError, UnreachablePoseError
 from coactive.seeding import derive_seed, np_random
-from simulation.robot import BaxterArm, pose_to_array, scene_for
-from simulation.scene import CheckoutScene
-from simulation.tasks import Task
-from simulation.trajectory import Trajectory
+from coactive.simulation.robot import BaxterArm, pose_to_array, scene_for
+from coactive.simulation.scene import CheckoutScene
+from coactive.simulation.tasks import Task
+from coactive.simulation.trajectory import Trajectory
 
 PLANNERS = ("RRTConnect", "RRT")
 ROUTES = ("over", "near", "far")

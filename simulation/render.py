@@ -2,14 +2,14 @@
 
 :class:`CheckoutRenderer` builds one SAPIEN scene per task: the counter, every surrounding
 object (primitive shapes in their colours), the person as two capsules (torso and head) when
-the task has one, Baxter from :func:`simulation.assets.baxter_urdf` with a fixed base at the
+the task has one, Baxter from :func:`coactive.simulation.assets.baxter_urdf` with a fixed base at the
 world origin (Baxter's ``base`` frame: x forward, y left, z up) and the carried item as a
 visual body whose pose is set each frame from the trajectory's ``item_poses``. Building the
 scene is the slow part, so one renderer renders many trajectories of its task;
 :func:`get_renderer` keeps a small cache of them.
 
-The world is the collision scene's (:func:`simulation.scene.world_primitives`) and the joints
-the trajectory does not move sit at :func:`simulation.robot.rest_pose` (the other arm aside,
+The world is the collision scene's (:func:`coactive.simulation.scene.world_primitives`) and the joints
+the trajectory does not move sit at :func:`coactive.simulation.robot.rest_pose` (the other arm aside,
 head straight, fingers open), so the picture shows the world the planner checked.
 
 The camera (:data:`DEFAULT_CAMERA`) stands in front of the robot and to its left, beyond the
@@ -23,7 +23,7 @@ them. The robot's right (-y) is on the picture's left.
 Lighting: an ambient term plus two directional lights (a key from above and in front, a weak
 fill from the other side); without ambient light lavapipe's pictures are nearly black.
 
-By default Baxter's visual meshes are decimated (:mod:`simulation.meshes`): on lavapipe the
+By default Baxter's visual meshes are decimated (:mod:`coactive.simulation.meshes`): on lavapipe the
 full DAE meshes, not the pixels, dominate a frame's cost. Collision geometry is never touched
 here; the planner's collision model lives in pinocchio and coal.
 
@@ -43,11 +43,11 @@ from pathlib import Path
 import numpy as np
 
 from coactive.errors import ConfigError, RenderingUnavailableError
-from simulation.meshes import DecimationSpec, visual_urdf
-from simulation.robot import rest_pose
-from simulation.scene import world_primitives
-from simulation.tasks import Pose, Shape, Task
-from simulation.trajectory import ARM_JOINTS, Trajectory
+from coactive.simulation.meshes import DecimationSpec, visual_urdf
+from coactive.simulation.robot import rest_pose
+from coactive.simulation.scene import world_primitives
+from coactive.simulation.tasks import Pose, Shape, Task
+from coactive.simulation.trajectory import ARM_JOINTS, Trajectory
 
 INSTALL_HINT = (
     "SAPIEN found no Vulkan device. On a machine without a GPU it renders on the CPU through "
@@ -200,8 +200,8 @@ class CheckoutRenderer:
     """One task's scene in SAPIEN, with a fixed camera, ready to render its trajectories.
 
     ``width`` x ``height`` is the picture size in pixels; ``decimate`` picks Baxter's visual
-    meshes (True: decimated with :data:`simulation.meshes.DEFAULT_DECIMATION`, False: the full
-    DAE meshes, or a :class:`simulation.meshes.DecimationSpec`); ``camera`` is the fixed view;
+    meshes (True: decimated with :data:`coactive.simulation.meshes.DEFAULT_DECIMATION`, False: the full
+    DAE meshes, or a :class:`coactive.simulation.meshes.DecimationSpec`); ``camera`` is the fixed view;
     ``robot=False`` leaves Baxter out (the near-empty baseline of the render benchmark).
     Raises :class:`RenderingUnavailableError` where SAPIEN finds no Vulkan device.
     """

@@ -1,6 +1,6 @@
 """``coactive render``: sample candidate trajectories for a task and render them to videos.
 
-Registered by :mod:`simulation.cli`; SAPIEN, OMPL and PyAV are imported inside the handler so
+Registered by :mod:`coactive.simulation.cli`; SAPIEN, OMPL and PyAV are imported inside the handler so
 ``coactive --help`` stays fast.
 """
 
@@ -36,9 +36,9 @@ def register(subparsers) -> None:
 
 def _run(args: argparse.Namespace) -> int:
     from coactive.errors import ConfigError
-    from simulation.catalogue import get_task
-    from simulation.planner import sample_candidates
-    from simulation.render import CODECS, CheckoutRenderer
+    from coactive.simulation.catalogue import get_task
+    from coactive.simulation.planner import sample_candidates
+    from coactive.simulation.render import CODECS, CheckoutRenderer
 
     if args.n < 1:
         raise ConfigError(f"-n must be >= 1, got {args.n}")

@@ -1,7 +1,7 @@
 """Baxter's arm as a kinematic model: forward kinematics, the rigid grasp, and inverse kinematics.
 
 The model is pinocchio's, built from the same URDF that SAPIEN renders
-(:func:`simulation.assets.baxter_urdf`), reduced to the 7 joints of one arm: every other
+(:func:`coactive.simulation.assets.baxter_urdf`), reduced to the 7 joints of one arm: every other
 joint is locked at :data:`REST_POSE` (the other arm hanging aside, head straight, fingers open),
 which the renderer uses as well so that both worlds agree.
 
@@ -20,13 +20,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coactive.errors import ConfigError, UnreachablePoseError
-from simulation.tasks import Pose, Task
-from simulation.trajectory import ARM_JOINTS
+from coactive.simulation.tasks import Pose, Task
+from coactive.simulation.trajectory import ARM_JOINTS
 
 if TYPE_CHECKING:  # pragma: no cover
     import pinocchio as pin
 
-    from simulation.scene import CheckoutScene
+    from coactive.simulation.scene import CheckoutScene
 
 SIDES = ("left", "right")
 
@@ -106,7 +106,7 @@ def _load(side: str) -> _Loaded:
     """Load and reduce the URDF once per process and arm (1-2 s)."""
     import pinocchio as pin
 
-    from simulation.assets import baxter_urdf, share_dir
+    from coactive.simulation.assets import baxter_urdf, share_dir
 
     # collision geometry only: the visual DAE meshes would take 40x longer to load (1.7 s
     # against 0.04 s here), and every Ray worker pays the load once
@@ -366,9 +366,9 @@ _SCENES: dict[tuple[Task, int], CheckoutScene] = {}
 
 
 def scene_for(task: Task, arm: BaxterArm) -> CheckoutScene:
-    """A cached :class:`~simulation.scene.CheckoutScene` for (task, arm); keyed on the task's
+    """A cached :class:`~coactive.simulation.scene.CheckoutScene` for (task, arm); keyed on the task's
     whole content, so a modified copy with the same id gets its own scene."""
-    from simulation.scene import CheckoutScene
+    from coactive.simulation.scene import CheckoutScene
 
     key = (task, id(arm))
     sc = _SCENES.get(key)

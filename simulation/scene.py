@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from coactive.errors import ConfigError
-from simulation.robot import BaxterArm, _quat_to_rot
-from simulation.tasks import ATTRIBUTES, Person, Pose, Shape, Task, attribute_vector
+from coactive.simulation.robot import BaxterArm, _quat_to_rot
+from coactive.simulation.tasks import ATTRIBUTES, Person, Pose, Shape, Task, attribute_vector
 
 HORIZON = 1.0
 """Metres: the value :meth:`CheckoutScene.horizontal_clearance` reports when nothing shares

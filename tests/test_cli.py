@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from coactive.cli import main
-from simulation.catalogue import BASE_TASKS, catalogue
+from coactive.simulation.catalogue import BASE_TASKS, catalogue
 
 
 def test_help_lists_the_jobs():

@@ -44,11 +44,11 @@ from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
 from coactive.errors import ConfigError, DatasetError
-from labeling.service.agreement import label_stats
-from labeling.service.assign import Assigner, AssignmentError
-from labeling.service.auth import Labeller, Registry
-from labeling.service.catalog import Catalog
-from labeling.service.store import LabelStore, iso, utc_now_us
+from coactive.labeling.service.agreement import label_stats
+from coactive.labeling.service.assign import Assigner, AssignmentError
+from coactive.labeling.service.auth import Labeller, Registry
+from coactive.labeling.service.catalog import Catalog
+from coactive.labeling.service.store import LabelStore, iso, utc_now_us
 
 STATIC_DIR = Path(__file__).parent / "static"
 Id = Annotated[str, Field(min_length=1, max_length=256)]

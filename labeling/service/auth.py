@@ -23,7 +23,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from coactive.errors import ConfigError, DatasetError
-from datasets.io import atomic_write_json
+from coactive.datasets.io import atomic_write_json
 
 REGISTRY_NAME = "labellers.json"
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.@-]{0,63}$")

@@ -3,7 +3,7 @@
 Read from the dataset's ``renders`` table (one row per trajectory with a video, in the
 planner's order within each task); what a labeller is told about a task (the item and its
 attributes, what stands around it, whether a person is near) comes from
-:func:`simulation.catalogue.get_task`.
+:func:`coactive.simulation.catalogue.get_task`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ class Clip:
 
 def task_info(task_id: str) -> dict[str, Any]:
     """What the page shows about a task: item, attributes, surroundings, person."""
-    from simulation.catalogue import get_task
+    from coactive.simulation.catalogue import get_task
 
     try:
         task = get_task(task_id)
@@ -59,7 +59,7 @@ class Catalog:
             if c.trajectory_id in self.by_id:
                 raise DatasetError(f"trajectory {c.trajectory_id!r} has two renders")
             self.by_id[c.trajectory_id] = c
-        from simulation.catalogue import catalogue
+        from coactive.simulation.catalogue import catalogue
 
         # Base tasks in catalogue order, each followed by its variants (``<base>~kind``).
         order = {t.task_id: i for i, t in enumerate(catalogue())}
@@ -74,7 +74,7 @@ class Catalog:
 
     @classmethod
     def from_dataset(cls, dataset_dir: str | os.PathLike[str]) -> Catalog:
-        from datasets.dataset import Dataset
+        from coactive.datasets.dataset import Dataset
 
         renders = Dataset(Path(dataset_dir)).read_renders()
         ranks: dict[str, int] = {}

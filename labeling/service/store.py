@@ -11,7 +11,7 @@ and ``feedback`` tables stay readable by ``pyarrow.dataset`` at every moment. Th
 - **Segments become Parquet parts.** Every ``flush_rows`` rows or ``flush_interval_s``
   seconds the writer starts a new segment and hands the closed one to a flusher thread, which
   writes it as part file ``part-human-s<seq>.parquet`` of each table it has rows for (through
-  :func:`datasets.io.write_parquet_atomic`: a hidden temporary file, fsync, ``os.replace``,
+  :func:`coactive.datasets.io.write_parquet_atomic`: a hidden temporary file, fsync, ``os.replace``,
   directory fsync) and only then deletes the segment. A part's name says which segment it came
   from, so a crash between writing the part and deleting the segment is repaired at start-up
   without writing the rows twice.
@@ -48,8 +48,8 @@ import pyarrow as pa
 
 from coactive.atomic import fsync_dir as _fsync_dir
 from coactive.errors import ConfigError, DatasetError
-from datasets.io import part_files, read_table, write_parquet_atomic
-from datasets.schemas import conform, schema
+from coactive.datasets.io import part_files, read_table, write_parquet_atomic
+from coactive.datasets.schemas import conform, schema
 
 log = logging.getLogger(__name__)
 

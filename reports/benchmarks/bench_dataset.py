@@ -1,6 +1,6 @@
 """Dataset benchmarks: Parquet write throughput and the ``coactive generate`` speed-up.
 
-- Rows written per second through :func:`datasets.io.write_table` (schema conformance, zstd,
+- Rows written per second through :func:`coactive.datasets.io.write_table` (schema conformance, zstd,
   fsync, atomic rename) against a plain ``pyarrow.parquet.write_table`` of the same table, in
   the same run.
 - ``generate`` with ``workers=2`` against ``workers=1`` on a reduced task set (real planner and
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reports.bench import BenchResult
+from coactive.reports.bench import BenchResult
 
 # Half the paper's tasks at half its candidates: large enough that the work, not Ray's start
 # or each worker's one-off robot-model load (several seconds), dominates the wall time.
@@ -30,7 +30,7 @@ REDUCED_PER_TASK = 40
 
 
 def _trajectories(n: int, rng: np.random.Generator):
-    from simulation.trajectory import Trajectory
+    from coactive.simulation.trajectory import Trajectory
 
     out = []
     for i in range(n):
@@ -57,9 +57,9 @@ def _trajectories(n: int, rng: np.random.Generator):
 def _parquet_results() -> list[BenchResult]:
     import pyarrow.parquet as pq
 
-    from datasets import io
-    from datasets.schemas import features_to_table, trajectories_to_table
-    from simulation.feature_layout import PHI_DIM
+    from coactive.datasets import io
+    from coactive.datasets.schemas import features_to_table, trajectories_to_table
+    from coactive.simulation.feature_layout import PHI_DIM
 
     rng = np.random.default_rng(0)
     n = 1280  # the paper-scale candidate count
@@ -110,7 +110,7 @@ def _generate_results() -> list[BenchResult]:
     Measured at paper scale rather than on a reduced set: each Ray worker pays a fixed warm-up
     (imports, the Baxter model) that a small build cannot amortise, so a reduced build would
     measure that start-up rather than the pipeline's scaling."""
-    from datasets.build import generate
+    from coactive.datasets.build import generate
 
     walls, reports = {}, {}
     with tempfile.TemporaryDirectory(prefix="bench-generate-") as tmp:

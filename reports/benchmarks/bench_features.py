@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from reports.bench import BenchResult, timeit
+from coactive.reports.bench import BenchResult, timeit
 
 N_TRAJ = 80
 """Candidates per task at the paper's scale."""
@@ -18,7 +18,7 @@ TASK_ID = "e01-eggs"
 
 
 def _candidates(task, arm, n: int, seed: int):
-    from simulation.trajectory import Trajectory
+    from coactive.simulation.trajectory import Trajectory
 
     g = np.random.default_rng(seed)
     out = []
@@ -48,7 +48,7 @@ def _signal_features_one_call_per_signal(poses: np.ndarray, vertical: np.ndarray
     """The baseline: the same PSD/spectrogram features, one scipy call per short signal."""
     from scipy.signal import spectrogram, welch
 
-    from simulation.features import PSD_REF, WELCH_KWARGS, item_vertical_axes
+    from coactive.simulation.features import PSD_REF, WELCH_KWARGS, item_vertical_axes
 
     b, t, _ = poses.shape
     per = t // 3
@@ -89,7 +89,7 @@ def _signal_features_one_call_per_signal(poses: np.ndarray, vertical: np.ndarray
 
 
 def _signal_features_batched(poses: np.ndarray, vertical: np.ndarray) -> np.ndarray:
-    from simulation.features import object_environment_features, object_trajectory_features
+    from coactive.simulation.features import object_environment_features, object_trajectory_features
 
     z = np.zeros_like(vertical)
     obj = object_trajectory_features(poses)
@@ -99,9 +99,9 @@ def _signal_features_batched(poses: np.ndarray, vertical: np.ndarray) -> np.ndar
 
 
 def run() -> list[BenchResult]:
-    from simulation.catalogue import BASE_TASKS
-    from simulation.features import featurize, featurize_one, resample
-    from simulation.robot import BaxterArm, scene_for
+    from coactive.simulation.catalogue import BASE_TASKS
+    from coactive.simulation.features import featurize, featurize_one, resample
+    from coactive.simulation.robot import BaxterArm, scene_for
 
     task = next(t for t in BASE_TASKS if t.task_id == TASK_ID)
     arm = BaxterArm(task.arm)

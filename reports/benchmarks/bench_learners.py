@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from reports.bench import BenchResult, timeit
+from coactive.reports.bench import BenchResult, timeit
 
 N_RANK = 1000
 N_TASKS, N_PER_TASK = 16, 81  # 1296 candidates: the paper's 1300 labelled trajectories
@@ -35,9 +35,9 @@ MMP_ROUNDS = (10, 20, 40, 80)
 
 
 def _sets(rng: np.random.Generator, n_sets: int, n: int):
-    from datasets.candidates import CandidateSet
-    from simulation.catalogue import catalogue
-    from simulation.feature_layout import PHI_DIM
+    from coactive.datasets.candidates import CandidateSet
+    from coactive.simulation.catalogue import catalogue
+    from coactive.simulation.feature_layout import PHI_DIM
 
     tasks = catalogue()
     return [
@@ -51,7 +51,7 @@ def _sets(rng: np.random.Generator, n_sets: int, n: int):
 
 
 def _bench_tpp(rng: np.random.Generator) -> list[BenchResult]:
-    from learners import TPP
+    from coactive.learners import TPP
 
     (cs,) = _sets(rng, 1, N_RANK)
     fb = cs.phi[7].copy()
@@ -104,7 +104,7 @@ def _bench_tpp(rng: np.random.Generator) -> list[BenchResult]:
 
 
 def _labelled(rng: np.random.Generator):
-    from simulation.feature_layout import PHI_DIM
+    from coactive.simulation.feature_layout import PHI_DIM
 
     sets = _sets(rng, N_TASKS, N_PER_TASK)
     w_star = rng.normal(size=PHI_DIM)
@@ -121,7 +121,7 @@ def _bench_oracle(rng: np.random.Generator, C: float = 1.0) -> list[BenchResult]
     from sklearn.exceptions import ConvergenceWarning
     from sklearn.svm import LinearSVC
 
-    from learners import OracleSVM
+    from coactive.learners import OracleSVM
 
     sets, ratings = _labelled(rng)
     diffs = []
@@ -159,7 +159,7 @@ def _bench_oracle(rng: np.random.Generator, C: float = 1.0) -> list[BenchResult]
 
 
 def _bench_mmp(rng: np.random.Generator) -> list[BenchResult]:
-    from learners import MMPOnline
+    from coactive.learners import MMPOnline
 
     sets = _sets(rng, 40, N_PER_TASK)
     w_star = rng.normal(size=sets[0].phi.shape[1])

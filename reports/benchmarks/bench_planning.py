@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from reports.bench import BenchResult, peak_rss_mib
+from coactive.reports.bench import BenchResult, peak_rss_mib
 
 TASKS = ("m01-cereal", "e01-eggs", "e03-milk", "h01-knife", "h05-kettle")
 PER_TASK = 12
@@ -21,7 +21,7 @@ SEED = 99
 def _plan_all(pairs, seeds) -> tuple[float, int, int]:
     """CPU seconds, successes and validity checks for planning each seed on each (task, scene)."""
     from coactive.errors import PlanningError, UnreachablePoseError
-    from simulation.planner import _sample_one, default_arm, endpoint_configs
+    from coactive.simulation.planner import _sample_one, default_arm, endpoint_configs
 
     ok = checks = 0
     t0 = time.process_time()
@@ -41,9 +41,9 @@ def _plan_all(pairs, seeds) -> tuple[float, int, int]:
 
 def run() -> list[BenchResult]:
     from coactive.seeding import derive_seed
-    from simulation.catalogue import get_task
-    from simulation.planner import default_arm, endpoint_configs, sample_candidates
-    from simulation.scene import CheckoutScene
+    from coactive.simulation.catalogue import get_task
+    from coactive.simulation.planner import default_arm, endpoint_configs, sample_candidates
+    from coactive.simulation.scene import CheckoutScene
 
     tasks = [get_task(t) for t in TASKS]
     for t in tasks:  # warm caches: model, scenes, start/goal IK

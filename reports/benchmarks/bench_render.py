@@ -14,7 +14,7 @@ import statistics
 
 import numpy as np
 
-from reports.bench import BenchResult, peak_rss_mib, timeit
+from coactive.reports.bench import BenchResult, peak_rss_mib, timeit
 
 TASK_ID = "e02-wine"
 ROUNDS = 3
@@ -23,14 +23,14 @@ TARGET = 0.5
 
 
 def _task():
-    from simulation.catalogue import catalogue
+    from coactive.simulation.catalogue import catalogue
 
     return {t.task_id: t for t in catalogue()}[TASK_ID]
 
 
 def run() -> list[BenchResult]:
-    from simulation.meshes import triangle_count, visual_urdf
-    from simulation.render import CheckoutRenderer
+    from coactive.simulation.meshes import triangle_count, visual_urdf
+    from coactive.simulation.render import CheckoutRenderer
 
     task = _task()
     scenes = {

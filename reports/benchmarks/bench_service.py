@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from reports.bench import BenchResult
+from coactive.reports.bench import BenchResult
 
 __all__ = ["LoadResult", "run", "run_load"]
 
@@ -176,9 +176,9 @@ def make_load_dataset(root: Path, n_labellers: int,
                       per_task: int = 200) -> tuple[Path, dict[str, str]]:
     """Every base catalogue task with ``per_task`` trajectories sharing one tiny video, plus
     ``n_labellers`` labellers."""
-    from datasets.dataset import Dataset
-    from labeling.service.auth import add_labeller
-    from simulation.catalogue import catalogue
+    from coactive.datasets.dataset import Dataset
+    from coactive.labeling.service.auth import add_labeller
+    from coactive.simulation.catalogue import catalogue
 
     ds = Dataset.create(root)
     (root / "videos").mkdir(exist_ok=True)
@@ -195,7 +195,7 @@ def make_load_dataset(root: Path, n_labellers: int,
 def run() -> list[BenchResult]:
     import httpx
 
-    from datasets.dataset import Dataset
+    from coactive.datasets.dataset import Dataset
     from tests.labeling.service._util import ServerProcess
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -5,7 +5,7 @@ The dataset is ``$COACTIVE_BENCH_DATASET`` when set (a real ``coactive generate`
 otherwise :func:`synthetic_dataset` writes one through the Dataset API: per task, candidate
 arm motions made by bending the arm's natural pose along smooth random joint-space bumps, the
 item's poses from Baxter's forward kinematics, and the project's real features
-(:func:`simulation.features.featurize`). It is not the planner's output, but every stage after
+(:func:`coactive.simulation.features.featurize`). It is not the planner's output, but every stage after
 the planner (users, learners, study, report) runs on it as on real data. The tests build their
 tiny datasets with it too.
 
@@ -33,11 +33,11 @@ def synthetic_dataset(
     n_waypoints: int = 24,
 ) -> Path:
     """Write a small dataset of synthetic candidates for ``tasks`` to ``out``; returns ``out``."""
-    from datasets import Dataset
-    from simulation.catalogue import get_task
-    from simulation.features import featurize
-    from simulation.robot import BaxterArm
-    from simulation.trajectory import Trajectory
+    from coactive.datasets import Dataset
+    from coactive.simulation.catalogue import get_task
+    from coactive.simulation.features import featurize
+    from coactive.simulation.robot import BaxterArm
+    from coactive.simulation.trajectory import Trajectory
 
     out = Path(out)
     ds = Dataset.create(out, {"synthetic": True, "seed": seed, "per_task": per_task})
@@ -72,7 +72,7 @@ def synthetic_dataset(
 def _cells_per_second(dataset: Path, workers: int, n_seeds: int) -> tuple[float, int]:
     """Cells per second of a table1-like grid (Ray's start-up excluded, its workers' warm-up
     included: that is what a study pays)."""
-    from reports.study import load_config, run_study
+    from coactive.reports.study import load_config, run_study
 
     cfg = load_config("table1", overrides={"seeds": n_seeds, "workers": workers, "record": False,
                                             "algorithms": ("tpp", "tpp:robot-arm", "mmp-online",
@@ -83,7 +83,7 @@ def _cells_per_second(dataset: Path, workers: int, n_seeds: int) -> tuple[float,
 
 
 def run():
-    from reports.bench import BenchResult
+    from coactive.reports.bench import BenchResult
 
     results = []
     env = os.environ.get("COACTIVE_BENCH_DATASET")
@@ -92,7 +92,7 @@ def run():
             dataset = Path(env)
             note = f"dataset {dataset}"
         else:
-            from simulation.catalogue import catalogue
+            from coactive.simulation.catalogue import catalogue
 
             t0 = time.perf_counter()
             dataset = synthetic_dataset(Path(tmp) / "ds", [t.task_id for t in catalogue()],
@@ -105,7 +105,7 @@ def run():
             baseline_name="workers 1", baseline_value=one, ratio=two / one,
             target="ratio >= 1.7", met=two / one >= 1.7, note=note,
         ))
-        from reports.study import load_config, run_study
+        from coactive.reports.study import load_config, run_study
 
         cfg = load_config("table1", overrides={"workers": 2, "record": False})
         t0 = time.perf_counter()

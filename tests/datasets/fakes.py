@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from coactive.seeding import np_random
-from simulation.feature_layout import PHI_DIM
-from simulation.tasks import Task
-from simulation.trajectory import Trajectory
+from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.tasks import Task
+from coactive.simulation.trajectory import Trajectory
 
 
 def make_trajectory(
@@ -67,7 +67,7 @@ def slow_sample_candidates(task: Task, n: int, seed: int) -> list[Trajectory]:
     """The real planner after a pause, so that a test can kill a run between two tasks."""
     import time
 
-    from simulation.planner import sample_candidates as plan
+    from coactive.simulation.planner import sample_candidates as plan
 
     time.sleep(2.0)
     return plan(task, n, seed)

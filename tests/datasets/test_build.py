@@ -20,16 +20,16 @@ import pyarrow as pa
 import pytest
 
 from coactive.errors import DatasetError
-from datasets import Dataset
-from datasets.build import FAIL_ENV, generate
-from datasets.schemas import table_to_phi
+from coactive.datasets import Dataset
+from coactive.datasets.build import FAIL_ENV, generate
+from coactive.datasets.schemas import table_to_phi
 
 REPO = Path(__file__).resolve().parents[2]
 TASKS = ["m01-cereal", "e01-eggs", "h01-knife"]
 N = 3
-SAMPLER = "simulation.planner:sample_candidates"
+SAMPLER = "coactive.simulation.planner:sample_candidates"
 SLOW_SAMPLER = "tests.datasets.fakes:slow_sample_candidates"
-FEATURIZER = "simulation.features:featurize"
+FEATURIZER = "coactive.simulation.features:featurize"
 KW = dict(tasks=TASKS, per_task=N, seed=7, progress=False, sampler=SAMPLER, featurizer=FEATURIZER)
 RAY_BIN = str(Path(sys.executable).with_name("ray"))
 COACTIVE_BIN = str(Path(sys.executable).with_name("coactive"))
@@ -84,7 +84,7 @@ def assert_same(a: Path, b: Path) -> None:
 def local_ray():
     import ray
 
-    from datasets.build import start_ray
+    from coactive.datasets.build import start_ray
 
     assert start_ray(2, None)
     assert ray.nodes()[0]["NodeManagerAddress"] == "127.0.0.1"  # loopback only
@@ -382,7 +382,7 @@ def test_render_adds_videos_to_an_existing_dataset(local_ray, tmp_path):
 
 
 def test_all_tasks_includes_variants(local_ray, tmp_path):
-    from simulation.catalogue import catalogue
+    from coactive.simulation.catalogue import catalogue
 
     report = generate(
         tmp_path / "all",

@@ -13,9 +13,9 @@ import pyarrow.dataset as pads
 import pytest
 
 from coactive.errors import DatasetError, SchemaVersionError
-from datasets import Dataset
-from datasets.dataset import MANIFEST
-from simulation.feature_layout import PHI_DIM
+from coactive.datasets import Dataset
+from coactive.datasets.dataset import MANIFEST
+from coactive.simulation.feature_layout import PHI_DIM
 from tests.datasets.fakes import make_trajectory
 
 TASKS = ("m01-cereal", "e01-eggs~object")

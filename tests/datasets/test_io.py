@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from coactive.errors import SchemaVersionError
-from datasets import io, schemas
+from coactive.datasets import io, schemas
 from tests.datasets.fakes import make_trajectory
 
 
@@ -49,9 +49,9 @@ def test_killed_writer_leaves_old_data(tmp_path, rng):
     io.write_table(tmp_path, "m01-cereal", old, "trajectories")
     script = textwrap.dedent(f"""
         import os, signal, pyarrow.parquet as pq
-        from datasets import io
+        from coactive.datasets import io
         from tests.datasets.fakes import make_trajectory
-        from datasets.schemas import trajectories_to_table
+        from coactive.datasets.schemas import trajectories_to_table
         import numpy as np
         real = pq.write_table
         def dying(table, where, **kw):

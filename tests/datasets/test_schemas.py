@@ -8,8 +8,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from coactive.errors import DatasetError, SchemaVersionError
-from datasets import schemas
-from simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
+from coactive.datasets import schemas
+from coactive.simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
 from tests.datasets.fakes import make_trajectory
 
 

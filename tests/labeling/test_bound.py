@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError
-from labeling.bound import average_regret, measured_R, regret_bound
+from coactive.labeling.bound import average_regret, measured_R, regret_bound
 
 
 def test_bound_hand_computed():

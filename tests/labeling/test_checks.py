@@ -6,16 +6,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from labeling.checks import (
+from coactive.labeling.checks import (
     ContractError,
     check_determinism,
     check_event,
     check_user,
     synthetic_candidate_set,
 )
-from labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser
-from labeling.preferences import PERSONAS, ExpertUser, LinearUser
-from simulation.catalogue import BASE_TASKS
+from coactive.labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser
+from coactive.labeling.preferences import PERSONAS, ExpertUser, LinearUser
+from coactive.simulation.catalogue import BASE_TASKS
 
 from .test_feedback import ItemSpaceEditor, _phi_of
 

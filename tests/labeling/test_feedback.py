@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError
-from datasets.candidates import CandidateSet
-from labeling.checks import synthetic_candidate_set
-from labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser, achieved_alpha, slack
-from labeling.preferences import ExpertUser, LinearUser
-from simulation.catalogue import get_task
-from simulation.trajectory import Trajectory
+from coactive.datasets.candidates import CandidateSet
+from coactive.labeling.checks import synthetic_candidate_set
+from coactive.labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser, achieved_alpha, slack
+from coactive.labeling.preferences import ExpertUser, LinearUser
+from coactive.simulation.catalogue import get_task
+from coactive.simulation.trajectory import Trajectory
 
 
 @pytest.fixture(scope="module")
@@ -315,8 +315,8 @@ def test_event_validation():
 
 @pytest.fixture(scope="module")
 def sim_set():
-    from simulation.features import featurize
-    from simulation.planner import sample_candidates
+    from coactive.simulation.features import featurize
+    from coactive.simulation.planner import sample_candidates
 
     task = get_task("e01-eggs")
     trajs = sample_candidates(task, 8, seed=1)
@@ -329,10 +329,10 @@ def sim_set():
 @pytest.mark.sim
 @pytest.mark.parametrize("kind", ["expert", "linear"])
 def test_zerog_on_the_planner_gives_new_collision_free_featurised_trajectory(sim_set, kind):
-    from labeling.checks import check_determinism, check_event
-    from simulation.features import featurize
-    from simulation.planner import default_arm, first_collision
-    from simulation.robot import scene_for
+    from coactive.labeling.checks import check_determinism, check_event
+    from coactive.simulation.features import featurize
+    from coactive.simulation.planner import default_arm, first_collision
+    from coactive.simulation.robot import scene_for
 
     cs = sim_set
     pref = ExpertUser() if kind == "expert" else LinearUser(seed=2)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError
-from labeling.checks import synthetic_candidate_set
-from labeling.likert import LikertLabeller, label_dataset, rating_histogram
-from labeling.preferences import ExpertUser, LinearUser
-from simulation.catalogue import BASE_TASKS
+from coactive.labeling.checks import synthetic_candidate_set
+from coactive.labeling.likert import LikertLabeller, label_dataset, rating_histogram
+from coactive.labeling.preferences import ExpertUser, LinearUser
+from coactive.simulation.catalogue import BASE_TASKS
 
 TASKS = {t.task_id: t for t in BASE_TASKS}
 
@@ -38,7 +38,7 @@ def test_noiseless_affine_ratings_follow_scores(sets):
 def test_robust_ratings_are_not_squeezed_by_a_catastrophic_candidate(sets):
     """One disastrous candidate makes min-max rate nearly everything else 5; the robust scale
     (10th percentile to best) keeps using the whole 1-5 range, monotone in s*."""
-    from labeling.likert import ROBUST_LOW_PERCENTILE
+    from coactive.labeling.likert import ROBUST_LOW_PERCENTILE
 
     cs = sets[0]
     user = LinearUser(seed=4)
@@ -90,7 +90,7 @@ def test_expert_ratings_differ_by_persona(sets):
 
 def test_label_dataset_writes_labels(tmp_path, sets, capsys):
     from coactive.cli import main
-    from datasets import Dataset
+    from coactive.datasets import Dataset
 
     ds = Dataset.create(tmp_path / "ds")
     for cs in sets:

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError
-from datasets.candidates import CandidateSet
-from labeling.checks import synthetic_candidate_set
-from labeling.preferences import (
+from coactive.datasets.candidates import CandidateSet
+from coactive.labeling.checks import synthetic_candidate_set
+from coactive.labeling.preferences import (
     PERSONAS,
     TERMS,
     ExpertUser,
@@ -17,8 +17,8 @@ from labeling.preferences import (
     get_persona,
     make_user,
 )
-from simulation.catalogue import BASE_TASKS
-from simulation.trajectory import Trajectory
+from coactive.simulation.catalogue import BASE_TASKS
+from coactive.simulation.trajectory import Trajectory
 
 TASKS = {t.task_id: t for t in BASE_TASKS}
 N = 40
@@ -194,8 +194,8 @@ def test_linear_user_is_seeded_and_linear():
 
 
 def _sim_sets():
-    from simulation.features import featurize
-    from simulation.planner import sample_candidates
+    from coactive.simulation.features import featurize
+    from coactive.simulation.planner import sample_candidates
 
     out = []
     for tid in ("m01-cereal", "e01-eggs", "e03-milk", "h01-knife"):

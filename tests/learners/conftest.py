@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from datasets.candidates import CandidateSet
-from learners.checks import synthetic_candidate_sets
-from simulation.catalogue import catalogue
-from simulation.feature_layout import PHI_DIM
+from coactive.datasets.candidates import CandidateSet
+from coactive.learners.checks import synthetic_candidate_sets
+from coactive.simulation.catalogue import catalogue
+from coactive.simulation.feature_layout import PHI_DIM
 
 
 @pytest.fixture

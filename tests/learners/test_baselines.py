@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError
-from datasets.candidates import CandidateSet
-from learners import Geometric, ManualPlanner
-from learners.baselines import joint_path_length, person_distances, tilt_angles
-from simulation.catalogue import get_task
-from simulation.feature_layout import PHI_DIM
-from simulation.trajectory import Trajectory
+from coactive.datasets.candidates import CandidateSet
+from coactive.learners import Geometric, ManualPlanner
+from coactive.learners.baselines import joint_path_length, person_distances, tilt_angles
+from coactive.simulation.catalogue import get_task
+from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.trajectory import Trajectory
 
 N = 21
 

@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError, ContractError
-from learners import LEARNER_NAMES, TPP, check_learner, make_learner
-from learners.base import Learner
-from simulation.feature_layout import PHI_DIM
+from coactive.learners import LEARNER_NAMES, TPP, check_learner, make_learner
+from coactive.learners.base import Learner
+from coactive.simulation.feature_layout import PHI_DIM
 
 
 def _maker(name: str, rng: np.random.Generator):

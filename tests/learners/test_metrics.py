@@ -3,8 +3,8 @@ import pytest
 from sklearn.metrics import ndcg_score
 
 from coactive.errors import ConfigError
-from learners.base import stable_rank
-from learners.metrics import average_regret, ndcg_at_k, ndcg_from_scores, regret
+from coactive.learners.base import stable_rank
+from coactive.learners.metrics import average_regret, ndcg_at_k, ndcg_from_scores, regret
 
 
 def _case(rng, ties: bool):

@@ -3,9 +3,9 @@ import pytest
 from scipy.optimize import minimize
 
 from coactive.errors import ConfigError
-from learners import MMPOnline
-from learners.mmp import C_GRID
-from simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
+from coactive.learners import MMPOnline
+from coactive.learners.mmp import C_GRID
+from coactive.simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
 
 
 def _feedback_script(candidate_sets, rng):

@@ -4,9 +4,9 @@ from scipy.stats import kendalltau
 from sklearn.svm import LinearSVC
 
 from coactive.errors import ConfigError, NotFittedError
-from learners import OracleSVM
-from learners.oracle import _PairwiseSquaredHinge
-from simulation.feature_layout import PHI_DIM
+from coactive.learners import OracleSVM
+from coactive.learners.oracle import _PairwiseSquaredHinge
+from coactive.simulation.feature_layout import PHI_DIM
 
 from .conftest import likert, random_sets
 

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from coactive.errors import NotFittedError
-from learners import FeatureScaler
-from simulation.feature_layout import PHI_DIM
+from coactive.learners import FeatureScaler
+from coactive.simulation.feature_layout import PHI_DIM
 
 
 def test_scales_to_unit_std_and_leaves_constant_dims(candidate_sets, rng):

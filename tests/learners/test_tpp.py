@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from learners import TPP
-from learners.metrics import average_regret, regret
-from simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
+from coactive.learners import TPP
+from coactive.learners.metrics import average_regret, regret
+from coactive.simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
 
 from .conftest import random_sets
 
@@ -81,7 +81,7 @@ def test_moved_scores_equal_recomputed_ones(candidate_sets, rng, features):
     between sets; a pickled copy scores the same."""
     import pickle
 
-    from learners.tpp import RESYNC_EVERY
+    from coactive.learners.tpp import RESYNC_EVERY
 
     sl = FEATURE_GROUPS.get(features, slice(0, PHI_DIM))
     tpp = TPP(features=features)

@@ -1,6 +1,6 @@
 """Tiny datasets for the study, report and recording tests, built once per session.
 
-Synthetic candidates (see :func:`reports.benchmarks.bench_study.synthetic_dataset`): smooth
+Synthetic candidates (see :func:`coactive.reports.benchmarks.bench_study.synthetic_dataset`): smooth
 joint-space motions of Baxter's arm, the item's poses from forward kinematics and the project's
 real features, written through the Dataset API, for three base tasks (one per activity type)
 and the three generalisation variants of one of them. The simulated expert's labels are added
@@ -17,9 +17,9 @@ VARIANTS = ("m01-cereal~object", "m01-cereal~env", "m01-cereal~both")
 
 @pytest.fixture(scope="session")
 def tiny_dataset(tmp_path_factory):
-    from datasets import Dataset
-    from labeling.likert import label_dataset
-    from reports.benchmarks.bench_study import synthetic_dataset
+    from coactive.datasets import Dataset
+    from coactive.labeling.likert import label_dataset
+    from coactive.reports.benchmarks.bench_study import synthetic_dataset
 
     out = synthetic_dataset(tmp_path_factory.mktemp("data") / "ds", BASE + VARIANTS, per_task=10,
                             seed=7)
@@ -29,7 +29,7 @@ def tiny_dataset(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def base_only_dataset(tmp_path_factory):
-    from reports.benchmarks.bench_study import synthetic_dataset
+    from coactive.reports.benchmarks.bench_study import synthetic_dataset
 
     return synthetic_dataset(tmp_path_factory.mktemp("data") / "base", BASE[:2], per_task=6,
                              seed=3)
@@ -45,7 +45,7 @@ SMALL_TABLE1 = dict(
 @pytest.fixture(scope="session")
 def table1_run(tiny_dataset, tmp_path_factory):
     """A reduced table1 study, run in-process, with its recording."""
-    from reports.study import load_config, run_study
+    from coactive.reports.study import load_config, run_study
 
     run = tmp_path_factory.mktemp("runs") / "table1"
     run_study(load_config("table1", overrides=SMALL_TABLE1), tiny_dataset, run)

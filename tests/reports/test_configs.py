@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from reports.study import build_grid, load_config
+from coactive.reports.study import build_grid, load_config
 
 CONFIGS = sorted((Path(__file__).parents[2] / "reports" / "configs").glob("*.toml"))
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reports.recording import (
+from coactive.reports.recording import (
     entity,
     record_study,
     recording_entities,
@@ -66,8 +66,8 @@ def test_record_study_without_a_context_reads_the_dataset(table1_run, tmp_path):
 
 
 def test_signals_of_a_known_motion():
-    from simulation.catalogue import get_task
-    from simulation.trajectory import Trajectory
+    from coactive.simulation.catalogue import get_task
+    from coactive.simulation.trajectory import Trajectory
 
     task = get_task("h01-knife")
     n = 5

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reports.report import build_report, loglog_slope
-from reports.study import load_config, read_cells, read_rounds, run_study
+from coactive.reports.report import build_report, loglog_slope
+from coactive.reports.study import load_config, read_cells, read_rounds, run_study
 
 REDUCED = dict(algorithms=("tpp",), alphas=(0.25, 1.0), noises=(0.0, 0.2), rounds=120, seeds=3,
                workers=-1, record=False, seed=11)
@@ -86,9 +86,9 @@ def test_tpp_beats_geometric_on_the_default_dataset(tmp_path):
     95% confidence half-width of the per-seed difference."""
     import os
 
-    pytest.importorskip("simulation.planner")
-    from datasets.build import generate
-    from reports.report import mean_ci
+    pytest.importorskip("coactive.simulation.planner")
+    from coactive.datasets.build import generate
+    from coactive.reports.report import mean_ci
 
     full = os.environ.get("COACTIVE_FULL_SCALE") == "1"
     ds = tmp_path / "ds"

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reports.report import (
+from coactive.reports.report import (
     PAPER_TABLE1,
     ROW_LABELS,
     Verdict,
@@ -19,7 +19,7 @@ from reports.report import (
     mean_ci,
     read_verdicts,
 )
-from reports.study import read_cells, read_rounds
+from coactive.reports.study import read_cells, read_rounds
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from coactive.errors import ConfigError, DatasetError
-from reports.study import (
+from coactive.reports.study import (
     StudyConfig,
     build_grid,
     load_config,
@@ -124,8 +124,8 @@ def test_small_table1_rows_and_manifest(table1_run, tiny_dataset):
 def test_regret_and_ndcg_are_those_of_the_shown_trajectory(table1_run, tiny_dataset):
     """Recompute round 1 of one TPP cell: TPP starts at w = 0, so it shows the planner's first
     candidate; its regret is max s* - s* of it, its nDCG@1 gain over the best gain."""
-    from datasets import Dataset
-    from labeling.preferences import ExpertUser
+    from coactive.datasets import Dataset
+    from coactive.labeling.preferences import ExpertUser
 
     df = read_rounds(table1_run)
     trace = read_trace(table1_run)
@@ -161,7 +161,7 @@ def test_same_seeds_same_rows_and_other_seed_differs(tiny_dataset, tmp_path):
 
 
 def test_resume_skips_done_cells_and_rebuilds_a_torn_batch(tiny_dataset, tmp_path):
-    from datasets.io import part_files
+    from coactive.datasets.io import part_files
 
     over = dict(algorithms=("tpp", "geometric"), seeds=2, rounds=5, noises=(0.2,), workers=-1,
                 record=False, batch_size=2)
@@ -211,7 +211,7 @@ def test_generalization_pretrained_and_oracle(tiny_dataset, tmp_path):
     assert (orc.nunique() == 1).all()
     assert len(first) == 4 * 3 * 2
     # the report draws the curves and decides "pre-trained starts higher" from round 1
-    from reports.report import build_report
+    from coactive.reports.report import build_report
 
     rep = build_report(tmp_path / "g")
     assert (tmp_path / "g" / "figures" / "generalization.png").exists()
@@ -242,7 +242,7 @@ def test_user_study_counts_and_cross_scores(tiny_dataset, tmp_path):
             assert c["rounds_played"] == c["satisfied_round"]
     df = read_rounds(tmp_path / "u")
     assert df.groupby(["persona", "task_id"])["round"].max().le(10).all()
-    from reports.report import build_report
+    from coactive.reports.report import build_report
 
     rep = build_report(tmp_path / "u")
     md = rep.markdown.read_text()
@@ -292,7 +292,7 @@ def test_cli_study_report_and_view(tiny_dataset, tmp_path, capsys):
 def test_mmp_c_is_chosen_once_over_the_study(table1_run):
     """Study-level hindsight: every MMP-online cell of a setting uses the one C whose cells
     score best on average over all tasks and seeds, and its rows are those of RUN/mmp-grid."""
-    from reports.study import MMP_GRID_DIR
+    from coactive.reports.study import MMP_GRID_DIR
 
     cells = read_cells(table1_run)
     mmp = cells[cells["algorithm"] == "mmp-online"]

@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from simulation.catalogue import BASE_TASKS, OBJECT_SWAP, catalogue, get_task, select_tasks
-from simulation.tasks import ACTIVITIES, ATTRIBUTES
+from coactive.simulation.catalogue import BASE_TASKS, OBJECT_SWAP, catalogue, get_task, select_tasks
+from coactive.simulation.tasks import ACTIVITIES, ATTRIBUTES
 
 
 def test_sixteen_base_tasks_in_the_three_activity_types():

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError
-from simulation import features as F
-from simulation.feature_layout import (
+from coactive.simulation import features as F
+from coactive.simulation.feature_layout import (
     FEATURE_GROUPS,
     OBJ_ENV_DIM,
     OBJ_TRAJ_DIM,
@@ -17,8 +17,8 @@ from simulation.feature_layout import (
     PHI_O_DIM,
     ROBOT_ARM_DIM,
 )
-from simulation.tasks import ATTRIBUTES, attribute_vector
-from simulation.trajectory import Trajectory
+from coactive.simulation.tasks import ATTRIBUTES, attribute_vector
+from coactive.simulation.trajectory import Trajectory
 
 T = F.N_SAMPLES
 PER = T // 3
@@ -334,8 +334,8 @@ def _hand_path(task, xy: np.ndarray, z: np.ndarray, natural: np.ndarray, tid: st
 
 @pytest.mark.sim
 def test_heavy_pot_over_the_egg_carton_in_a_real_scene():
-    from simulation.catalogue import BASE_TASKS
-    from simulation.robot import BaxterArm, scene_for
+    from coactive.simulation.catalogue import BASE_TASKS
+    from coactive.simulation.robot import BaxterArm, scene_for
 
     task = next(
         t for t in BASE_TASKS if t.task_id == "m05-pot"
@@ -371,9 +371,9 @@ def test_heavy_pot_over_the_egg_carton_in_a_real_scene():
 
 @pytest.mark.sim
 def test_no_nan_or_inf_on_sampled_trajectories_of_every_base_task():
-    from simulation.catalogue import catalogue
-    from simulation.planner import sample_candidates
-    from simulation.robot import BaxterArm, scene_for
+    from coactive.simulation.catalogue import catalogue
+    from coactive.simulation.planner import sample_candidates
+    from coactive.simulation.robot import BaxterArm, scene_for
 
     arms = {}
     for task in catalogue():
@@ -397,8 +397,8 @@ def test_no_nan_or_inf_on_the_default_dataset(tmp_path):
     reduced (16 tasks x 6). Every feature of every candidate is finite."""
     import os
 
-    from datasets import Dataset
-    from datasets.build import generate
+    from coactive.datasets import Dataset
+    from coactive.datasets.build import generate
 
     per_task = 80 if os.environ.get("COACTIVE_FULL_SCALE") == "1" else 6
     rep = generate(tmp_path / "ds", per_task=per_task, seed=0, workers=2, progress=False)

@@ -14,8 +14,8 @@ import pytest
 
 from coactive.errors import ConfigError, PlanningError, UnknownTaskError
 from coactive.seeding import derive_seed
-from simulation.catalogue import get_task
-from simulation.planner import (
+from coactive.simulation.catalogue import get_task
+from coactive.simulation.planner import (
     default_arm,
     endpoint_configs,
     plan_between,
@@ -23,8 +23,8 @@ from simulation.planner import (
     sample_candidates,
     trajectory_from_waypoints,
 )
-from simulation.robot import REST_POSE, _quat_to_rot
-from simulation.scene import CheckoutScene, world_primitives
+from coactive.simulation.robot import REST_POSE, _quat_to_rot
+from coactive.simulation.scene import CheckoutScene, world_primitives
 
 pytestmark = pytest.mark.sim
 
@@ -46,7 +46,7 @@ class PhysxContacts:
     def __init__(self, task):
         import sapien
 
-        from simulation.assets import baxter_urdf
+        from coactive.simulation.assets import baxter_urdf
 
         self.task = task
         self.scene = sapien.Scene([sapien.physx.PhysxCpuSystem()])
@@ -226,8 +226,8 @@ def test_same_seed_same_trajectories_in_a_fresh_process(sampled):
     tid = TASKS[1]
     code = textwrap.dedent(f"""
         import json, sys
-        from simulation.catalogue import get_task
-        from simulation.planner import sample_candidates
+        from coactive.simulation.catalogue import get_task
+        from coactive.simulation.planner import sample_candidates
         trajs = sample_candidates(get_task({tid!r}), 3, {SEED})
         json.dump([t.waypoints.tolist() for t in trajs], sys.stdout)
     """)

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError, RenderingUnavailableError
-from simulation.render import (
+from coactive.simulation.render import (
     DEFAULT_CAMERA,
     CameraSpec,
     frame_times,
     interpolate,
 )
-from simulation.tasks import Item, Person, Pose, SceneObject, Shape, Task
-from simulation.trajectory import ARM_JOINTS, Trajectory
+from coactive.simulation.tasks import Item, Person, Pose, SceneObject, Shape, Task
+from coactive.simulation.trajectory import ARM_JOINTS, Trajectory
 
 # Two hand-made left-arm configurations (found once by least squares on SAPIEN's FK): the
 # gripper at (0.62, 0.45, 0.0), pointing down over the item's start, and at (0.70, 0.20, 0.25).
@@ -57,7 +57,7 @@ def task() -> Task:
 
 @pytest.fixture(scope="module")
 def renderer(task):
-    from simulation.render import CheckoutRenderer
+    from coactive.simulation.render import CheckoutRenderer
 
     return CheckoutRenderer(task)
 
@@ -129,8 +129,8 @@ def test_camera_spec_validates_and_looks_at_its_target():
 
 @pytest.mark.sim
 def test_visual_urdf_leaves_collision_geometry_untouched():
-    from simulation.assets import baxter_urdf
-    from simulation.meshes import visual_urdf
+    from coactive.simulation.assets import baxter_urdf
+    from coactive.simulation.meshes import visual_urdf
 
     def collisions(path):
         root = ET.parse(path).getroot()
@@ -150,7 +150,7 @@ def test_visual_urdf_leaves_collision_geometry_untouched():
 def test_make_scene_without_vulkan_raises_with_the_install_hint(monkeypatch):
     import sapien
 
-    from simulation import render
+    from coactive.simulation import render
 
     def no_device(*args, **kwargs):
         raise RuntimeError("failed to find a rendering device")
@@ -236,7 +236,7 @@ def test_the_item_is_visible_where_its_pose_projects(renderer, task):
 
 @pytest.mark.render
 def test_render_frames_resolution_count_and_endpoints(task):
-    from simulation.render import CheckoutRenderer
+    from coactive.simulation.render import CheckoutRenderer
 
     r = CheckoutRenderer(task, width=160, height=120)
     traj = _trajectory(r, task, n=5, duration=0.95)
@@ -284,7 +284,7 @@ def test_bad_video_requests_are_refused(renderer, task, tmp_path):
 
 @pytest.mark.render
 def test_decimated_meshes_keep_the_silhouette(renderer, task):
-    from simulation.render import CheckoutRenderer
+    from coactive.simulation.render import CheckoutRenderer
 
     full = CheckoutRenderer(task, decimate=False)
     for q in (Q_LOW, Q_HIGH):
@@ -299,9 +299,8 @@ def test_decimated_meshes_keep_the_silhouette(renderer, task):
 
 @pytest.mark.render
 def test_render_cli_writes_the_videos(monkeypatch, tmp_path, capsys, renderer, task):
-    import simulation.catalogue
-    import simulation.planner
-    from simulation.render_cli import register
+    from coactive.simulation import catalogue, planner
+    from coactive.simulation.render_cli import register
 
     traj = _trajectory(renderer, task, n=3, duration=0.4)
     calls = []
@@ -310,8 +309,8 @@ def test_render_cli_writes_the_videos(monkeypatch, tmp_path, capsys, renderer, t
         calls.append((t.task_id, n, seed))
         return [traj] * n
 
-    monkeypatch.setattr(simulation.catalogue, "get_task", lambda task_id: task)
-    monkeypatch.setattr(simulation.planner, "sample_candidates", fake_sample)
+    monkeypatch.setattr(catalogue, "get_task", lambda task_id: task)
+    monkeypatch.setattr(planner, "sample_candidates", fake_sample)
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers())
     args = parser.parse_args(["render", "--task", task.task_id, "--seed", "4", "-n", "1",
@@ -380,7 +379,7 @@ def test_two_processes_building_the_mesh_cache_at_once_agree(tmp_path):
     import subprocess
     import sys
 
-    code = ("from simulation.meshes import visual_urdf; p = visual_urdf(True); "
+    code = ("from coactive.simulation.meshes import visual_urdf; p = visual_urdf(True); "
             "import xml.etree.ElementTree as ET, os; "
             "m = ET.parse(p).getroot().findall('link/visual/geometry/mesh'); "
             "assert m and all(os.path.getsize(e.get('filename')) > 0 for e in m); print(p)")

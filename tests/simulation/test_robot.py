@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from coactive.errors import ConfigError, UnreachablePoseError
-from simulation.catalogue import catalogue, get_task
-from simulation.planner import endpoint_configs
-from simulation.robot import REST_POSE, BaxterArm, _quat_to_rot, scene_for
-from simulation.trajectory import ARM_JOINTS
+from coactive.simulation.catalogue import catalogue, get_task
+from coactive.simulation.planner import endpoint_configs
+from coactive.simulation.robot import REST_POSE, BaxterArm, _quat_to_rot, scene_for
+from coactive.simulation.trajectory import ARM_JOINTS
 
 pytestmark = pytest.mark.sim
 

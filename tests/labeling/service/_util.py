@@ -14,8 +14,8 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from datasets.dataset import Dataset
-from simulation.catalogue import catalogue
+from coactive.datasets.dataset import Dataset
+from coactive.simulation.catalogue import catalogue
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -72,7 +72,7 @@ def free_port() -> int:
 
 
 class ServerProcess:
-    """``python -m labeling.service_cli label serve`` on 127.0.0.1, in its own process."""
+    """``python -m coactive.labeling.service_cli label serve`` on 127.0.0.1, in its own process."""
 
     def __init__(self, dataset: Path, *args: str, port: int | None = None):
         self.dataset = dataset
@@ -83,7 +83,7 @@ class ServerProcess:
         self.log = dataset / f"server-{self.port}.log"
 
     def start(self, timeout: float = 30.0) -> ServerProcess:
-        cmd = [sys.executable, "-m", "labeling.service_cli", "label", "serve",
+        cmd = [sys.executable, "-m", "coactive.labeling.service_cli", "label", "serve",
                "--dataset", str(self.dataset), "--port", str(self.port), *self.args]
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self._logfh = open(self.log, "ab")  # noqa: SIM115

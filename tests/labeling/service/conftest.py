@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from labeling.service.auth import add_labeller
+from coactive.labeling.service.auth import add_labeller
 from tests.labeling.service._util import build_dataset
 
 

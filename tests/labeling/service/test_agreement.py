@@ -5,7 +5,7 @@ from __future__ import annotations
 import pyarrow as pa
 import pytest
 
-from labeling.service.agreement import label_stats, ordinal_alpha, reliability_matrix
+from coactive.labeling.service.agreement import label_stats, ordinal_alpha, reliability_matrix
 
 
 def test_ordinal_alpha_matches_a_hand_computed_example():

@@ -10,9 +10,9 @@ import pyarrow.dataset as pads
 import pytest
 from fastapi.testclient import TestClient
 
-from datasets.dataset import Dataset
-from datasets.schemas import check_values, schema
-from labeling.service.app import create_app
+from coactive.datasets.dataset import Dataset
+from coactive.datasets.schemas import check_values, schema
+from coactive.labeling.service.app import create_app
 from tests.labeling.service.conftest import bearer
 
 

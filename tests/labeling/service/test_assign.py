@@ -8,7 +8,7 @@ import threading
 import pytest
 
 from coactive.errors import ConfigError
-from labeling.service.assign import Assigner, AssignmentError
+from coactive.labeling.service.assign import Assigner, AssignmentError
 
 
 class Clock:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from datasets.dataset import Dataset
+from coactive.datasets.dataset import Dataset
 from tests.labeling.service._util import ServerProcess
 
 CHROMIUM = "/usr/bin/chromium"

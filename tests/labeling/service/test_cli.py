@@ -11,8 +11,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from coactive.cli import main
-from labeling.service.app import create_app
-from labeling.service.auth import registry_path, token_hash
+from coactive.labeling.service.app import create_app
+from coactive.labeling.service.auth import registry_path, token_hash
 
 
 def test_labellers_add_prints_a_token_and_stores_only_its_hash(dataset, capsys):

@@ -10,7 +10,7 @@ import pytest
 import schemathesis
 from hypothesis import HealthCheck, given, settings
 
-from labeling.service.auth import add_labeller
+from coactive.labeling.service.auth import add_labeller
 from tests.labeling.service._util import ServerProcess, build_dataset
 
 OPERATIONS = ["GET /api/me", "GET /api/next", "POST /api/ratings", "POST /api/rerank",

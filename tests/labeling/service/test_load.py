@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pyarrow.dataset as pads
 
-from labeling.service.store import read_snapshot
-from reports.benchmarks.bench_service import make_load_dataset, run_load
+from coactive.labeling.service.store import read_snapshot
+from coactive.reports.benchmarks.bench_service import make_load_dataset, run_load
 from tests.labeling.service._util import ServerProcess
 
 K = 3

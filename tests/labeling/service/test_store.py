@@ -11,8 +11,8 @@ from pathlib import Path
 import pyarrow.dataset as pads
 import pytest
 
-from datasets.dataset import Dataset
-from labeling.service.store import LabelStore, read_snapshot, utc_now_us
+from coactive.datasets.dataset import Dataset
+from coactive.labeling.service.store import LabelStore, read_snapshot, utc_now_us
 
 
 def label(i: int, labeller: str = "alice") -> dict:
@@ -184,7 +184,7 @@ def test_a_failed_fsync_acknowledges_nothing_and_leaves_the_log_clean(dataset, m
     import os as _os
 
     from coactive.errors import DatasetError
-    from labeling.service import store as store_mod
+    from coactive.labeling.service import store as store_mod
 
     real = _os.fsync
     fail = {"n": 1}
