@@ -15,7 +15,13 @@ from coactive import __version__
 from coactive.errors import CoactiveError
 
 # Order here is the order in `coactive --help`.
-_STAGE_CLIS = ("coactive.simulation.cli", "coactive.datasets.cli", "coactive.labeling.cli", "coactive.reports.cli", "coactive.demo")
+_STAGE_CLIS = (
+    "coactive.simulation.cli",
+    "coactive.datasets.cli",
+    "coactive.labeling.cli",
+    "coactive.reports.cli",
+    "coactive.demo",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -54,9 +54,9 @@ class DemoResult:
 def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), *, progress: bool = True,
              log=print) -> DemoResult:
     """Run the demo pipeline into ``out``; ``log`` receives one line per finished step."""
-    from coactive.errors import CoactiveError
     from coactive.datasets import Dataset
     from coactive.datasets.build import generate
+    from coactive.errors import CoactiveError
     from coactive.labeling.likert import label_dataset
     from coactive.reports.recording import view_trajectory
     from coactive.reports.report import build_report

@@ -17,7 +17,8 @@ task as done in the manifest. Hence:
 
 Ray starts locally (``num_cpus=workers``, no dashboard, on 127.0.0.1) unless ``ray_address``
 or ``RAY_ADDRESS`` names a cluster to join, or Ray is already initialised in this process; it
-is shut down at the end only if this call started it.
+is shut down at the end only if this call started it (:mod:`coactive.parallel`, shared with
+``coactive study``).
 
 Test hook: ``COACTIVE_GENERATE_FAIL="task_id:always,other:once"`` makes those tasks raise inside
 the Ray task (``once``: only the first attempt, recorded by a marker file in the output
@@ -31,8 +32,7 @@ import os
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -112,8 +112,8 @@ def build_task(
     """
     import pyarrow as pa
 
-    from coactive.seeding import derive_seed
     from coactive.datasets.schemas import features_to_table, trajectories_to_table
+    from coactive.seeding import derive_seed
     from coactive.simulation.catalogue import get_task
 
     start = time.perf_counter()
@@ -219,60 +219,6 @@ def _store(ds: Any, result: dict[str, Any], render: bool) -> None:
     )
 
 
-@contextmanager
-def _loopback_only() -> Iterator[None]:
-    """While active, a locally started Ray binds to 127.0.0.1.
-
-    ``ray.init`` turns ``_node_ip_address="127.0.0.1"`` into the machine's routable address
-    unless Ray believes it is on a single-machine platform; that switch (named for Windows and
-    macOS, read through ``ray_constants``) is the only way to keep a local instance on
-    loopback. It is restored afterwards, so that it leaks neither into this process's later
-    Ray use nor into subprocesses (where it would forbid joining a multi-node cluster).
-    """
-    try:
-        from ray._private import ray_constants
-    except ImportError:  # a Ray without the switch: it binds where it binds
-        yield
-        return
-    key = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
-    old_env, old_const = os.environ.get(key), getattr(ray_constants, "ENABLE_RAY_CLUSTER", None)
-    os.environ[key] = "0"
-    ray_constants.ENABLE_RAY_CLUSTER = False
-    try:
-        yield
-    finally:
-        if old_env is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = old_env
-        if old_const is not None:
-            ray_constants.ENABLE_RAY_CLUSTER = old_const
-
-
-def start_ray(workers: int | None, ray_address: str | None) -> bool:
-    """Connect to or start Ray; True if this call started (and must stop) it."""
-    import ray
-
-    if ray.is_initialized():
-        return False
-    address = ray_address or os.environ.get("RAY_ADDRESS")
-    common = dict(log_to_driver=False, configure_logging=False)
-    if address:
-        ray.init(address=address, **common)
-    else:
-        # address="local": a new instance even when another Ray runs on this machine (with
-        # address=None, Ray would join whichever local instance it finds).
-        with _loopback_only():
-            ray.init(
-                address="local",
-                num_cpus=workers or os.cpu_count() or 1,
-                include_dashboard=False,
-                _node_ip_address="127.0.0.1",
-                **common,
-            )
-    return True
-
-
 def generate(
     out: str | Path,
     tasks: str | list[str] | tuple[str, ...] | None = None,
@@ -320,56 +266,31 @@ def generate(
     failed: dict[str, str] = {}
     ray_start_s = 0.0
     if todo:
-        import ray
+        from coactive.parallel import error_message, ray_map, ray_session
 
-        t_ray = time.perf_counter()
-        started = start_ray(workers, ray_address)
-        ray_start_s = time.perf_counter() - t_ray
-        try:
+        with ray_session(workers, ray_address) as session:
+            ray_start_s = session.start_seconds
             fail_hook = _parse_fail_hook(os.environ.get(FAIL_ENV))
-            remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=True)(
-                build_task
+            jobs = (
+                (tid, (tid, per_task, seed), dict(
+                    render=render, width=width, height=height, sampler=sampler,
+                    featurizer=featurizer, fail=fail_hook.get(tid), marker_dir=str(ds.path)))
+                for tid in todo
             )
-            limit = workers if (workers and not started) else len(todo)
-            queue = list(todo)
-            pending: dict[Any, str] = {}
-
-            def submit() -> None:
-                while queue and len(pending) < limit:
-                    tid = queue.pop(0)
-                    ref = remote.remote(
-                        tid,
-                        per_task,
-                        seed,
-                        render=render,
-                        width=width,
-                        height=height,
-                        sampler=sampler,
-                        featurizer=featurizer,
-                        fail=fail_hook.get(tid),
-                        marker_dir=str(ds.path),
-                    )
-                    pending[ref] = tid
-
+            # On a cluster, at most `workers` tasks in flight; a local instance has that many
+            # CPUs already, so Ray's own scheduling limits it.
+            in_flight = workers if (workers and not session.started) else None
             bar = _progress_bar(len(todo), progress)
-            submit()
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                tid = pending.pop(ready[0])
-                try:
-                    result = ray.get(ready[0])
-                except Exception as exc:  # a task failing after its retries must not stop the rest
-                    failed[tid] = _error_message(exc)
+            for res in ray_map(build_task, jobs, max_in_flight=in_flight,
+                               max_retries=max_retries):
+                if res.ok:
+                    _store(ds, res.value, render)
+                    done.append(res.key)
                 else:
-                    _store(ds, result, render)
-                    done.append(tid)
+                    failed[res.key] = error_message(res.error)
                 bar.update(1)
-                bar.set_postfix_str(f"{tid} {'FAILED' if tid in failed else 'done'}")
-                submit()
+                bar.set_postfix_str(f"{res.key} {'done' if res.ok else 'FAILED'}")
             bar.close()
-        finally:
-            if started:
-                ray.shutdown()
     order = {t: i for i, t in enumerate(task_ids)}
     return GenerateReport(
         out=ds.path,
@@ -379,15 +300,6 @@ def generate(
         wall_s=time.perf_counter() - t0,
         ray_start_s=ray_start_s,
     )
-
-
-def _error_message(exc: BaseException) -> str:
-    cause = getattr(exc, "cause", None)
-    err = cause if isinstance(cause, BaseException) else exc
-    text = f"{type(err).__name__}: {err}"
-    # RayTaskError text carries the remote traceback; its last line is the error itself.
-    last = [ln for ln in text.strip().splitlines() if ln.strip()]
-    return last[-1] if last else type(err).__name__
 
 
 def _progress_bar(total: int, enabled: bool):
@@ -403,4 +315,4 @@ def _progress_bar(total: int, enabled: bool):
     )
 
 
-__all__ = ["DEFAULT_PER_TASK", "FAIL_ENV", "GenerateReport", "build_task", "generate", "start_ray"]
+__all__ = ["DEFAULT_PER_TASK", "FAIL_ENV", "GenerateReport", "build_task", "generate"]

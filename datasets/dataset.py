@@ -36,7 +36,6 @@ import pyarrow as pa
 import pyarrow.compute as pc
 
 from coactive import __version__
-from coactive.errors import DatasetError, SchemaVersionError
 from coactive.datasets.candidates import CandidateSet
 from coactive.datasets.io import (
     atomic_write_json,
@@ -58,6 +57,7 @@ from coactive.datasets.schemas import (
     table_to_trajectories,
     trajectories_to_table,
 )
+from coactive.errors import DatasetError, SchemaVersionError
 from coactive.simulation.trajectory import Trajectory
 
 MANIFEST = "dataset.json"

@@ -25,8 +25,8 @@ import pyarrow.parquet as pq
 
 from coactive.atomic import atomic_write_bytes, atomic_write_json  # re-exported for tables' users
 from coactive.atomic import fsync_dir as _fsync_dir
-from coactive.errors import DatasetError
 from coactive.datasets.schemas import check_schema, conform, schema
+from coactive.errors import DatasetError
 
 PART_PREFIX = "part-"
 PART_SUFFIX = ".parquet"

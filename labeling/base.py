@@ -3,7 +3,8 @@
 - :class:`PreferenceModel`: a hidden scoring function s*(x, y) over a task's candidates. Only
   simulated users hold one; learners never see it (they see phi and the feedback).
 - :class:`FeedbackSource`: anything that answers a ranked list with a
-  :class:`~coactive.labeling.feedback.FeedbackEvent` (a simulated user here, the web service for people).
+  :class:`~coactive.labeling.feedback.FeedbackEvent` (a simulated user here, the web service for
+  people).
 - :class:`Labeller`: anything that rates a task's candidates 1-5 (a simulated Likert labeller,
   or a person through the web service).
 

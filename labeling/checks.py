@@ -1,8 +1,9 @@
 """Contract checkers for simulated users, after Gymnasium's ``env_checker``.
 
-- :func:`check_user`: run one feedback round through any :class:`~coactive.labeling.base.FeedbackSource`
-  and check the event: ids belong to the set, the recorded alpha and xi agree with the recorded
-  scores, the scores agree with the user's model, and skipped/satisfied mean what they say.
+- :func:`check_user`: run one feedback round through any
+  :class:`~coactive.labeling.base.FeedbackSource` and check the event: ids belong to the set, the
+  recorded alpha and xi agree with the recorded scores, the scores agree with the user's model, and
+  skipped/satisfied mean what they say.
 - :func:`check_determinism`: the same seed twice gives the same events.
 - :func:`synthetic_candidate_set`: a hand-made candidate set (straight-line-and-hump
   trajectories with random heights, tilts and detours, random phi) for checks and tests that

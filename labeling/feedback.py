@@ -9,9 +9,10 @@ Three kinds, as the paper's users gave them (section 3) plus the analysis's idea
   for a requested alpha and slack xi drawn from an exponential distribution.
 
 Noise knobs (:class:`NoiseModel`), after B-Pref's simulated teachers. They all act on scores
-**normalised by the task's spread** (worst candidate 0, best 1, :func:`coactive.labeling.base.normalised`),
-so "sigma 0.1" means a tenth of the worst-to-best distance for every task and user (a
-temperature on an unscaled utility would make a user with large scores nearly deterministic):
+**normalised by the task's spread** (worst candidate 0, best 1,
+:func:`coactive.labeling.base.normalised`), so "sigma 0.1" means a tenth of the worst-to-best
+distance for every task and user (a temperature on an unscaled utility would make a user with large
+scores nearly deterministic):
 
 - ``sigma``: Gaussian perception noise added to each candidate's normalised score;
 - ``beta``: rationality; a judgement "i is better than j" is drawn with probability
@@ -38,8 +39,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coactive.errors import CoactiveError, ConfigError
-from coactive.seeding import derive_seed, np_random
 from coactive.labeling.base import FeedbackSource, PreferenceModel, normalised, spread
+from coactive.seeding import derive_seed, np_random
 from coactive.simulation.feature_layout import PHI_DIM
 from coactive.simulation.trajectory import Trajectory
 
@@ -209,7 +210,8 @@ class SimulatedUser(FeedbackSource):
 
     Parameters
     ----------
-    preference: the hidden s* (an :class:`~coactive.labeling.preferences.ExpertUser` or ``LinearUser``).
+    preference: the hidden s* (an :class:`~coactive.labeling.preferences.ExpertUser` or
+        ``LinearUser``).
     feedback: ``rerank``, ``zerog`` or ``alpha``.
     alpha: the requested alpha in (0, 1] (recorded for every mode; the target for ``alpha``).
     noise: the noise knobs.

@@ -29,8 +29,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coactive.errors import ConfigError
-from coactive.seeding import derive_seed, np_random
 from coactive.labeling.base import Labeller, PreferenceModel, normalised
+from coactive.seeding import derive_seed, np_random
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow as pa
@@ -99,8 +99,8 @@ def label_dataset(
     task_ids: Iterable[str] | None = None,
     write: bool = True,
 ) -> pa.Table:
-    """Rate every candidate of ``dataset`` (a :class:`coactive.datasets.Dataset`) and append the ratings
-    to its ``labels`` table (source ``simulated``); returns the table written.
+    """Rate every candidate of ``dataset`` (a :class:`coactive.datasets.Dataset`) and append the
+    ratings to its ``labels`` table (source ``simulated``); returns the table written.
 
     ``user``: ``expert`` (with ``persona``), ``linear`` (w* from ``seed``) or a model.
     """

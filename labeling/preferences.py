@@ -43,8 +43,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coactive.errors import ConfigError
-from coactive.seeding import np_random
 from coactive.labeling.base import PreferenceModel
+from coactive.seeding import np_random
 from coactive.simulation.feature_layout import PHI_DIM
 from coactive.simulation.tasks import Shape, Task
 from coactive.simulation.trajectory import Trajectory

@@ -7,8 +7,8 @@
 - ``coactive labels export --dataset DIR --out FILE.csv|FILE.parquet``
 
 ``labeling.cli`` calls :func:`register_label` (for ``serve`` under ``coactive label``) and
-:func:`register` (for ``labellers`` and ``labels``). ``python -m coactive.labeling.service_cli`` runs
-the same commands without the rest of the CLI.
+:func:`register` (for ``labellers`` and ``labels``). ``python -m coactive.labeling.service_cli``
+runs the same commands without the rest of the CLI.
 """
 
 from __future__ import annotations
@@ -127,8 +127,8 @@ def _stats(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from coactive.errors import ConfigError
     from coactive.datasets.io import atomic_write_bytes, write_parquet_atomic
+    from coactive.errors import ConfigError
     from coactive.labeling.service.store import read_snapshot
 
     suffix = args.out.suffix.lower()
@@ -150,7 +150,8 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m coactive.labeling.service_cli label serve ...`` / ``labellers add`` / ``labels ...``."""
+    """``python -m coactive.labeling.service_cli label serve ...`` / ``labellers add`` / ``labels
+    ...``."""
     from coactive.errors import CoactiveError
 
     parser = argparse.ArgumentParser(prog="python -m coactive.labeling.service_cli")

@@ -22,8 +22,8 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.base import clone as sk_clone
 
-from coactive.errors import ConfigError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError
 from coactive.simulation.feature_layout import PHI_DIM
 
 FeedbackRecord = tuple[CandidateSet, int, np.ndarray]
@@ -102,8 +102,8 @@ class Learner(BaseEstimator, ABC):
     def fit(self, candidate_sets: Sequence[CandidateSet], ratings=None) -> Learner:
         """Batch training on labelled candidate sets. The default does nothing and records nothing.
 
-        Only :class:`coactive.learners.oracle.OracleSVM` learns from ratings; the online learners are
-        pre-trained from feedback with :meth:`fit_feedback` instead.
+        Only :class:`coactive.learners.oracle.OracleSVM` learns from ratings; the online learners
+        are pre-trained from feedback with :meth:`fit_feedback` instead.
         """
         return self
 

@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from coactive.errors import ConfigError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError
 from coactive.learners.base import Learner
 from coactive.simulation.tasks import Person, Task
 from coactive.simulation.trajectory import Trajectory

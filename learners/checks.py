@@ -22,8 +22,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from coactive.errors import ContractError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ContractError
 from coactive.learners.base import Learner, learned_attributes
 from coactive.simulation.catalogue import catalogue
 from coactive.simulation.feature_layout import PHI_DIM

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coactive.errors import ConfigError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError
 from coactive.learners.base import Learner, check_feedback, resolve_initial_weights
 from coactive.simulation.feature_layout import group_slice
 

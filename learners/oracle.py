@@ -26,8 +26,8 @@ import numpy as np
 from scipy.optimize import minimize
 from threadpoolctl import threadpool_limits
 
-from coactive.errors import ConfigError, NotFittedError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError, NotFittedError
 from coactive.learners.base import Learner, check_ratings
 from coactive.simulation.feature_layout import group_slice
 

@@ -19,8 +19,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from coactive.errors import ConfigError, NotFittedError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError, NotFittedError
 from coactive.simulation.feature_layout import PHI_DIM
 
 

@@ -2,9 +2,9 @@
 
 w_O and w_E start at zero (or at given initial weights, the pre-trained variant); after the
 user answers the shown trajectory y_t with ybar_t, ``w += phi(x, ybar_t) - phi(x, y_t)``, on the
-learner's feature group only (``features`` names a group of :mod:`coactive.simulation.feature_layout`
-or ``all``). Since the update of [w_O | w_E] on the concatenated vector is the two updates of
-Algorithm 1 side by side, one vector ``w_`` holds both.
+learner's feature group only (``features`` names a group of
+:mod:`coactive.simulation.feature_layout` or ``all``). Since the update of [w_O | w_E] on the
+concatenated vector is the two updates of Algorithm 1 side by side, one vector ``w_`` holds both.
 
 Scores are ``phi[:, group] @ w``. Before any feedback (w all zero) every score ties, and the
 stable ranking is the candidate (planner) order.

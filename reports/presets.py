@@ -1,7 +1,7 @@
 """The four experiments of MISSION.md as study presets (the base a config file and flags refine).
 
-Each preset is a mapping of :class:`coactive.reports.study.StudyConfig` fields. ``table1`` is the paper's
-Table 1 (untrained, 20 rounds, every algorithm and feature group, the simulated expert,
+Each preset is a mapping of :class:`coactive.reports.study.StudyConfig` fields. ``table1`` is the
+paper's Table 1 (untrained, 20 rounds, every algorithm and feature group, the simulated expert,
 re-rank feedback); ``generalization`` its Fig. 4 (pre-trained vs untrained on the ``~object``,
 ``~env`` and ``~both`` variants); ``regret-bound`` the new study of the bound (a linear user,
 alpha-informative feedback, several alpha and noise levels, hundreds of rounds);
@@ -31,7 +31,8 @@ TABLE1_ALGORITHMS: tuple[str, ...] = ("geometric", "manual", *TPP_GROUPS, "tpp",
 USER_STUDY_PERSONAS: tuple[str, ...] = (
     "cautious", "efficient", "smooth", "safety-first", "upright")
 """The five simulated users of the user-study preset (names of
-:data:`coactive.labeling.preferences.PERSONAS`, which also holds the paper's single expert, ``default``)."""
+:data:`coactive.labeling.preferences.PERSONAS`, which also holds the paper's single expert,
+``default``)."""
 
 PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
     "table1": MappingProxyType({

@@ -8,8 +8,8 @@ recording, so library code holds no global state and two recordings can be writt
   spheres and capsules; Baxter drawn from its URDF's visual meshes (the decimated copies of
   :func:`coactive.simulation.meshes.visual_urdf`, loaded with trimesh) placed by pinocchio's forward
   kinematics at every waypoint on the ``time`` timeline, falling back to capsules between the
-  arm's landmarks (:meth:`coactive.simulation.robot.BaxterArm.fk`) when the meshes are unavailable; the
-  item moving and its path as a line strip; and features over time as ``rr.Scalars``:
+  arm's landmarks (:meth:`coactive.simulation.robot.BaxterArm.fk`) when the meshes are unavailable;
+  the item moving and its path as a line strip; and features over time as ``rr.Scalars``:
   the item's height above the counter, its tilt from upright, its clearance to the nearest
   object and its distance to the person.
 - :func:`record_study`: learning curves (mean regret, average regret, nDCG@1, nDCG@3 per
@@ -378,8 +378,8 @@ def view_trajectory(dataset_dir: str | Path, trajectory_id: str, *, save: str | 
 
 def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = None) -> Path:
     """Write the study's recording (default ``RUN/study.rrd``, written to a temporary file and
-    renamed into place). ``ctx``: the :class:`coactive.reports.study.StudyContext` whose candidate sets
-    hold the trajectories; without one, the trajectories are read from the study's dataset."""
+    renamed into place). ``ctx``: the :class:`coactive.reports.study.StudyContext` whose candidate
+    sets hold the trajectories; without one, the trajectories are read from the study's dataset."""
     import os
 
     rr = _rr()

@@ -1,12 +1,12 @@
 """Regret studies: a grid of cells (algorithm x user x alpha x noise x task x seed) run on Ray.
 
-A :class:`StudyConfig` says what to run (a preset from :mod:`coactive.reports.presets` gives the base, a
-TOML file refines it, flags win over both). :func:`build_grid` turns it into :class:`Cell`\\ s;
-:func:`run_cell` plays one cell's rounds; :func:`run_study` runs the cells that are not done yet
+A :class:`StudyConfig` says what to run (a preset from :mod:`coactive.reports.presets` gives the
+base, a TOML file refines it, flags win over both). :func:`build_grid` turns it into :class:`Cell`\\
+s; :func:`run_cell` plays one cell's rounds; :func:`run_study` runs the cells that are not done yet
 (batched into Ray tasks, so Ray's per-task overhead does not dominate), and writes
 
-- ``RUN/rounds``: the shared ``rounds`` table (:mod:`coactive.datasets.schemas`), one row per cell and
-  round;
+- ``RUN/rounds``: the shared ``rounds`` table (:mod:`coactive.datasets.schemas`), one row per cell
+  and round;
 - ``RUN/trace``: per cell and round, what the robot showed and what the user answered (top
   trajectory id, feedback kind and id, skipped, satisfied);
 - ``RUN/cells``: one row per finished cell (hyper-parameter chosen in hindsight, feedback
@@ -88,7 +88,8 @@ class StudyConfig:
     user: str = "expert"
     """``expert`` (the simulated expert, geometric judgement) or ``linear`` (hidden w*)."""
     personas: tuple[str, ...] = ("default",)
-    """Expert personas (:data:`coactive.labeling.preferences.PERSONAS`); ignored for the linear user."""
+    """Expert personas (:data:`coactive.labeling.preferences.PERSONAS`); ignored for the linear
+    user."""
     alphas: tuple[float, ...] = (1.0,)
     """Requested informativeness of the feedback, each in (0, 1]."""
     noises: tuple[float, ...] = (0.0,)
@@ -1085,36 +1086,32 @@ def _differing(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
 def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], workers: int,
                 finished: int, total: int,
                 progress: Callable[[int, int], None] | None) -> tuple[int, float]:
+    """Batches of cells as Ray tasks (:func:`coactive.parallel.ray_map`: retried when they fail
+    or their worker dies), each batch's tables written as it arrives."""
     import ray
 
-    from coactive.datasets.build import start_ray
+    from coactive.parallel import error_message, ray_map, ray_session
 
-    address = ctx.config.ray_address or os.environ.get("RAY_ADDRESS")
     # A new local instance on loopback unless an address is given (the same rule as
     # `coactive generate`); a Ray already initialised in this process is used as it is.
-    t0 = time.perf_counter()
-    started = start_ray(workers, address)
-    ray_start = time.perf_counter() - t0
-    try:
-        n_cpus = int(ray.cluster_resources().get("CPU", workers)) if address else workers
+    with ray_session(workers, ctx.config.ray_address) as session:
+        n_cpus = session.cpus if not session.started else workers
         size = ctx.config.batch_size or max(1, math.ceil(len(todo) / (4 * max(1, n_cpus))))
-        remote = ray.remote(num_cpus=1)(run_batch)
         ctx_ref = ray.put(ctx)
-        pending = {}
-        for batch in _batches(todo, size):
-            pending[remote.remote(batch, ctx_ref)] = batch
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            for ref in ready:
-                batch = pending.pop(ref)
-                _write_batch(run, _batch_id(batch), ray.get(ref), batch)
-                finished += len(batch)
-                if progress:
-                    progress(finished, total)
-    finally:
-        if started:
-            ray.shutdown()
-    return finished, ray_start
+        batches = _batches(todo, size)
+        jobs = ((i, (batch, ctx_ref), {}) for i, batch in enumerate(batches))
+        for res in ray_map(run_batch, jobs):
+            if not res.ok:
+                raise DatasetError(
+                    f"a batch of {len(batches[res.key])} study cells failed after its retries "
+                    f"({error_message(res.error)}); the finished cells are kept: run the same "
+                    f"command again to resume") from res.error
+            batch = batches[res.key]
+            _write_batch(run, _batch_id(batch), res.value, batch)
+            finished += len(batch)
+            if progress:
+                progress(finished, total)
+    return finished, session.start_seconds
 
 
 __all__ = [

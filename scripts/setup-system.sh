@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Installs the system packages coactive needs when they are missing:
 #  - Mesa lavapipe >= 24.3 (software Vulkan) so SAPIEN can render without a GPU;
-#  - Debian's Chromium for the browser end-to-end tests.
+#  - Debian's Chromium for the browser end-to-end tests;
+#  - strace, with which the network test sees every connect() coactive's processes make.
 # Idempotent: on a set-up machine it checks and returns quickly, changing nothing.
 set -euo pipefail
 
 need_vulkan=0
 need_chromium=0
+need_strace=0
 stamp_dir="${COACTIVE_STAMP_DIR:-/var/lib/coactive}"
 
 mesa_ok() {
@@ -23,8 +25,9 @@ elif ! mesa_ok; then
 fi
 [ -x /usr/bin/chromium ] || need_chromium=1
 if [ "${COACTIVE_SKIP_CHROMIUM:-0}" = 1 ]; then need_chromium=0; fi
+command -v strace >/dev/null 2>&1 || need_strace=1
 
-if [ "$need_vulkan" = 0 ] && [ "$need_chromium" = 0 ]; then
+if [ "$need_vulkan" = 0 ] && [ "$need_chromium" = 0 ] && [ "$need_strace" = 0 ]; then
   exit 0
 fi
 
@@ -37,6 +40,7 @@ if [ ! -f /etc/debian_version ] || [ "$(id -u)" != 0 ]; then
     apt-get update && apt-get install -y -t bookworm-backports mesa-vulkan-drivers libvulkan1
 MSG
   [ "$need_chromium" = 1 ] && echo "  The browser tests need Chromium at /usr/bin/chromium (Debian: apt-get install -y chromium)." >&2
+  [ "$need_strace" = 1 ] && echo "  The network test needs strace (Debian: apt-get install -y strace)." >&2
   exit 1
 fi
 
@@ -53,7 +57,7 @@ Signed-By: /usr/share/keyrings/debian-archive-keyring.gpg
 SRC
   fi
 fi
-echo "coactive: installing system packages (software Vulkan: $need_vulkan, chromium: $need_chromium)" >&2
+echo "coactive: installing system packages (software Vulkan: $need_vulkan, chromium: $need_chromium, strace: $need_strace)" >&2
 apt-get update -qq
 pkgs=()
 if [ "$need_vulkan" = 1 ]; then
@@ -64,5 +68,6 @@ if [ "$need_vulkan" = 1 ]; then
   fi
 fi
 [ "$need_chromium" = 1 ] && pkgs+=(chromium)
+[ "$need_strace" = 1 ] && pkgs+=(strace)
 if [ ${#pkgs[@]} -gt 0 ]; then apt-get install -y -qq "${pkgs[@]}" >/dev/null; fi
 mesa_ok || { echo "coactive: Mesa is still older than 24.3 after install" >&2; exit 1; }

@@ -1,8 +1,9 @@
 """``coactive tasks`` and ``coactive sample``: the checkout catalogue and candidate trajectories.
 
-Thin handlers: parse, call :mod:`coactive.simulation.catalogue` / :mod:`coactive.simulation.planner`, print.
-Pinocchio, coal and OMPL are imported inside the handlers so ``coactive --help`` stays fast.
-``coactive render`` lives in :mod:`coactive.simulation.render_cli` and is registered from here.
+Thin handlers: parse, call :mod:`coactive.simulation.catalogue` /
+:mod:`coactive.simulation.planner`, print. Pinocchio, coal and OMPL are imported inside the handlers
+so ``coactive --help`` stays fast. ``coactive render`` lives in
+:mod:`coactive.simulation.render_cli` and is registered from here.
 """
 
 from __future__ import annotations

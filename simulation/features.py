@@ -7,11 +7,12 @@ Two layers:
   :func:`object_object_features`, :func:`object_environment_features`,
   :func:`object_trajectory_features`, :func:`robot_arm_features`;
 - :func:`featurize`, which resamples a task's trajectories to a common time grid, asks
-  :class:`~coactive.simulation.robot.BaxterArm` and :class:`~coactive.simulation.scene.CheckoutScene` for the
-  geometry once for all of them, and concatenates the groups into a :class:`FeatureSet`.
+  :class:`~coactive.simulation.robot.BaxterArm` and
+  :class:`~coactive.simulation.scene.CheckoutScene` for the geometry once for all of them, and
+  concatenates the groups into a :class:`FeatureSet`.
 
-The layout (group sizes and slices) is :mod:`coactive.simulation.feature_layout`; :func:`feature_names`
-gives one name per column.
+The layout (group sizes and slices) is :mod:`coactive.simulation.feature_layout`;
+:func:`feature_names` gives one name per column.
 
 Time sampling
 -------------

@@ -11,8 +11,8 @@ Both variants (``decimate=False`` too) also drop the two translucent red spheres
 draws around its head (``collision_head_link_*``): they mark a collision volume, not a part of
 the robot, and only clutter the picture.
 
-The output lives in :func:`coactive.simulation.assets.cache_dir` under a directory named by a hash of
-the source URDF, the mesh files' sizes and modification times, and the decimation settings.
+The output lives in :func:`coactive.simulation.assets.cache_dir` under a directory named by a hash
+of the source URDF, the mesh files' sizes and modification times, and the decimation settings.
 It is built in a temporary directory and renamed into place, so a rerun is instant and two
 processes building it at the same time never see a half-written copy.
 """

@@ -2,15 +2,15 @@
 
 :class:`CheckoutRenderer` builds one SAPIEN scene per task: the counter, every surrounding
 object (primitive shapes in their colours), the person as two capsules (torso and head) when
-the task has one, Baxter from :func:`coactive.simulation.assets.baxter_urdf` with a fixed base at the
-world origin (Baxter's ``base`` frame: x forward, y left, z up) and the carried item as a
+the task has one, Baxter from :func:`coactive.simulation.assets.baxter_urdf` with a fixed base at
+the world origin (Baxter's ``base`` frame: x forward, y left, z up) and the carried item as a
 visual body whose pose is set each frame from the trajectory's ``item_poses``. Building the
 scene is the slow part, so one renderer renders many trajectories of its task;
 :func:`get_renderer` keeps a small cache of them.
 
-The world is the collision scene's (:func:`coactive.simulation.scene.world_primitives`) and the joints
-the trajectory does not move sit at :func:`coactive.simulation.robot.rest_pose` (the other arm aside,
-head straight, fingers open), so the picture shows the world the planner checked.
+The world is the collision scene's (:func:`coactive.simulation.scene.world_primitives`) and the
+joints the trajectory does not move sit at :func:`coactive.simulation.robot.rest_pose` (the other
+arm aside, head straight, fingers open), so the picture shows the world the planner checked.
 
 The camera (:data:`DEFAULT_CAMERA`) stands in front of the robot and to its left, beyond the
 counter's left end and above head height, at (1.4, 1.7, 1.3), looking down at
@@ -200,9 +200,9 @@ class CheckoutRenderer:
     """One task's scene in SAPIEN, with a fixed camera, ready to render its trajectories.
 
     ``width`` x ``height`` is the picture size in pixels; ``decimate`` picks Baxter's visual
-    meshes (True: decimated with :data:`coactive.simulation.meshes.DEFAULT_DECIMATION`, False: the full
-    DAE meshes, or a :class:`coactive.simulation.meshes.DecimationSpec`); ``camera`` is the fixed view;
-    ``robot=False`` leaves Baxter out (the near-empty baseline of the render benchmark).
+    meshes (True: decimated with :data:`coactive.simulation.meshes.DEFAULT_DECIMATION`, False: the
+    full DAE meshes, or a :class:`coactive.simulation.meshes.DecimationSpec`); ``camera`` is the
+    fixed view; ``robot=False`` leaves Baxter out (the near-empty baseline of the render benchmark).
     Raises :class:`RenderingUnavailableError` where SAPIEN finds no Vulkan device.
     """
 

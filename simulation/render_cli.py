@@ -1,7 +1,7 @@
 """``coactive render``: sample candidate trajectories for a task and render them to videos.
 
-Registered by :mod:`coactive.simulation.cli`; SAPIEN, OMPL and PyAV are imported inside the handler so
-``coactive --help`` stays fast.
+Registered by :mod:`coactive.simulation.cli`; SAPIEN, OMPL and PyAV are imported inside the handler
+so ``coactive --help`` stays fast.
 """
 
 from __future__ import annotations

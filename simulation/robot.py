@@ -366,8 +366,8 @@ _SCENES: dict[tuple[Task, int], CheckoutScene] = {}
 
 
 def scene_for(task: Task, arm: BaxterArm) -> CheckoutScene:
-    """A cached :class:`~coactive.simulation.scene.CheckoutScene` for (task, arm); keyed on the task's
-    whole content, so a modified copy with the same id gets its own scene."""
+    """A cached :class:`~coactive.simulation.scene.CheckoutScene` for (task, arm); keyed on the
+    task's whole content, so a modified copy with the same id gets its own scene."""
     from coactive.simulation.scene import CheckoutScene
 
     key = (task, id(arm))

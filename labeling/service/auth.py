@@ -22,8 +22,8 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from coactive.errors import ConfigError, DatasetError
 from coactive.datasets.io import atomic_write_json
+from coactive.errors import ConfigError, DatasetError
 
 REGISTRY_NAME = "labellers.json"
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.@-]{0,63}$")

@@ -47,9 +47,9 @@ from typing import Any
 import pyarrow as pa
 
 from coactive.atomic import fsync_dir as _fsync_dir
-from coactive.errors import ConfigError, DatasetError
 from coactive.datasets.io import part_files, read_table, write_parquet_atomic
 from coactive.datasets.schemas import conform, schema
+from coactive.errors import ConfigError, DatasetError
 
 log = logging.getLogger(__name__)
 

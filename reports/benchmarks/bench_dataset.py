@@ -1,7 +1,7 @@
 """Dataset benchmarks: Parquet write throughput and the ``coactive generate`` speed-up.
 
-- Rows written per second through :func:`coactive.datasets.io.write_table` (schema conformance, zstd,
-  fsync, atomic rename) against a plain ``pyarrow.parquet.write_table`` of the same table, in
+- Rows written per second through :func:`coactive.datasets.io.write_table` (schema conformance,
+  zstd, fsync, atomic rename) against a plain ``pyarrow.parquet.write_table`` of the same table, in
   the same run.
 - ``generate`` with ``workers=2`` against ``workers=1`` on a reduced task set (real planner and
   features, fresh output directories, each run starting its own local Ray), and the paper-scale

@@ -5,8 +5,8 @@ The dataset is ``$COACTIVE_BENCH_DATASET`` when set (a real ``coactive generate`
 otherwise :func:`synthetic_dataset` writes one through the Dataset API: per task, candidate
 arm motions made by bending the arm's natural pose along smooth random joint-space bumps, the
 item's poses from Baxter's forward kinematics, and the project's real features
-(:func:`coactive.simulation.features.featurize`). It is not the planner's output, but every stage after
-the planner (users, learners, study, report) runs on it as on real data. The tests build their
+(:func:`coactive.simulation.features.featurize`). It is not the planner's output, but every stage
+after the planner (users, learners, study, report) runs on it as on real data. The tests build their
 tiny datasets with it too.
 
 Targets: ``--workers 2`` >= 1.7x ``--workers 1``; ``table1`` at paper scale <= 60 s on 2 cores.

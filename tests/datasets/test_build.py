@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,10 +18,10 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from coactive.errors import DatasetError
 from coactive.datasets import Dataset
 from coactive.datasets.build import FAIL_ENV, generate
 from coactive.datasets.schemas import table_to_phi
+from coactive.errors import DatasetError
 
 REPO = Path(__file__).resolve().parents[2]
 TASKS = ["m01-cereal", "e01-eggs", "h01-knife"]
@@ -31,7 +30,6 @@ SAMPLER = "coactive.simulation.planner:sample_candidates"
 SLOW_SAMPLER = "tests.datasets.fakes:slow_sample_candidates"
 FEATURIZER = "coactive.simulation.features:featurize"
 KW = dict(tasks=TASKS, per_task=N, seed=7, progress=False, sampler=SAMPLER, featurizer=FEATURIZER)
-RAY_BIN = str(Path(sys.executable).with_name("ray"))
 COACTIVE_BIN = str(Path(sys.executable).with_name("coactive"))
 
 pytestmark = [pytest.mark.ray, pytest.mark.sim]
@@ -84,7 +82,7 @@ def assert_same(a: Path, b: Path) -> None:
 def local_ray():
     import ray
 
-    from coactive.datasets.build import start_ray
+    from coactive.parallel import start_ray
 
     assert start_ray(2, None)
     assert ray.nodes()[0]["NodeManagerAddress"] == "127.0.0.1"  # loopback only
@@ -237,80 +235,16 @@ def test_killed_run_resumes_to_the_same_dataset(reference, tmp_path):
     assert_same(reference, out)
 
 
-# A real two-node cluster on loopback ------------------------------------------------------
-
-
-def _free_ports(n: int) -> list[int]:
-    socks, ports = [], []
-    for _ in range(n):
-        s = socket.socket()
-        s.bind(("127.0.0.1", 0))
-        socks.append(s)
-        ports.append(s.getsockname()[1])
-    for s in socks:
-        s.close()
-    return ports
-
-
-def _stop_session(sid: int) -> None:
-    """End the processes a ``ray start`` left behind, by its session (never ``ray stop``,
-    which would also stop every other Ray instance on this machine)."""
-    for sig in (signal.SIGTERM, signal.SIGKILL):
-        try:
-            os.killpg(sid, sig)
-        except ProcessLookupError:
-            return
-        deadline = time.monotonic() + 2
-        while time.monotonic() < deadline:
-            try:
-                os.killpg(sid, 0)
-            except ProcessLookupError:
-                return
-            time.sleep(0.1)
-
-
-@pytest.fixture
-def cluster():
-    port, client, agent1, agent2 = _free_ports(4)
-    env = dict(os.environ, RAY_AUTH_MODE="token", PYTHONPATH=str(REPO))
-    env.pop("RAY_ADDRESS", None)
-    env.pop("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", None)
-    common = ["--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats"]
-    sessions = []
-    try:
-        for args in (
-            [
-                "--head",
-                f"--port={port}",
-                "--include-dashboard=false",
-                f"--ray-client-server-port={client}",
-                f"--dashboard-agent-listen-port={agent1}",
-            ],
-            [f"--address=127.0.0.1:{port}", f"--dashboard-agent-listen-port={agent2}"],
-        ):
-            p = subprocess.Popen(
-                [RAY_BIN, "start", *args, *common],
-                env=env,
-                cwd=REPO,
-                start_new_session=True,
-                stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT,
-                text=True,
-            )
-            sessions.append(p.pid)
-            log = p.communicate(timeout=180)[0]
-            assert p.returncode == 0, log[-3000:]
-        yield f"127.0.0.1:{port}", env
-    finally:
-        for sid in reversed(sessions):
-            _stop_session(sid)
+# A real two-node cluster on loopback (the `cluster` fixture of tests/conftest.py) ---------
 
 
 def test_cluster_run_gives_the_local_dataset(reference, cluster, tmp_path):
     address, env = cluster
     out = tmp_path / "cluster"
+    # joined the way coactive joins (a plain ray.init would swap 127.0.0.1 for the machine's
+    # routable address, where this cluster does not listen)
     probe = (
-        f"import ray; ray.init(address={address!r}, log_to_driver=False); "
+        f"import ray; from coactive.parallel import start_ray; start_ray(None, {address!r}); "
         "print(len([n for n in ray.nodes() if n['Alive']]))"
     )
     nodes = subprocess.run(

@@ -12,9 +12,9 @@ import pyarrow as pa
 import pyarrow.dataset as pads
 import pytest
 
-from coactive.errors import DatasetError, SchemaVersionError
 from coactive.datasets import Dataset
 from coactive.datasets.dataset import MANIFEST
+from coactive.errors import DatasetError, SchemaVersionError
 from coactive.simulation.feature_layout import PHI_DIM
 from tests.datasets.fakes import make_trajectory
 

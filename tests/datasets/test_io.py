@@ -11,8 +11,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from coactive.errors import SchemaVersionError
 from coactive.datasets import io, schemas
+from coactive.errors import SchemaVersionError
 from tests.datasets.fakes import make_trajectory
 
 

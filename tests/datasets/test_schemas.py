@@ -7,8 +7,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from coactive.errors import DatasetError, SchemaVersionError
 from coactive.datasets import schemas
+from coactive.errors import DatasetError, SchemaVersionError
 from coactive.simulation.feature_layout import FEATURE_GROUPS, PHI_DIM
 from tests.datasets.fakes import make_trajectory
 

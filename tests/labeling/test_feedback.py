@@ -7,10 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from coactive.errors import ConfigError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError
 from coactive.labeling.checks import synthetic_candidate_set
-from coactive.labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser, achieved_alpha, slack
+from coactive.labeling.feedback import (
+    FeedbackEvent,
+    NoiseModel,
+    SimulatedUser,
+    achieved_alpha,
+    slack,
+)
 from coactive.labeling.preferences import ExpertUser, LinearUser
 from coactive.simulation.catalogue import get_task
 from coactive.simulation.trajectory import Trajectory

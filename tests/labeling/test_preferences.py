@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coactive.errors import ConfigError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError
 from coactive.labeling.checks import synthetic_candidate_set
 from coactive.labeling.preferences import (
     PERSONAS,

@@ -3,8 +3,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coactive.errors import ConfigError
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import ConfigError
 from coactive.learners import Geometric, ManualPlanner
 from coactive.learners.baselines import joint_path_length, person_distances, tilt_angles
 from coactive.simulation.catalogue import get_task

@@ -25,9 +25,12 @@ def _rerun_cli() -> str:
 
 
 def _verify(path: Path) -> None:
+    # The rerun CLI sends anonymous analytics (a DNS lookup and tel.rerun.io, seen with strace)
+    # unless it runs on CI: `CI` is the variable it reads for that. (RERUN_ANALYTICS, set here
+    # before, is not one it reads.)
     res = subprocess.run([_rerun_cli(), "rrd", "verify", str(path)], capture_output=True,
                          text=True, timeout=120,
-                         env={"RERUN_ANALYTICS": "0", "PATH": "/usr/bin:/bin"})
+                         env={"CI": "1", "PATH": "/usr/bin:/bin"})
     assert res.returncode == 0, res.stderr
     assert "verified without error" in (res.stdout + res.stderr)
 

@@ -19,6 +19,7 @@ from coactive.simulation.render import (
 )
 from coactive.simulation.tasks import Item, Person, Pose, SceneObject, Shape, Task
 from coactive.simulation.trajectory import ARM_JOINTS, Trajectory
+from tests.browser import have_chromium, launch
 
 # Two hand-made left-arm configurations (found once by least squares on SAPIEN's FK): the
 # gripper at (0.62, 0.45, 0.0), pointing down over the item's start, and at (0.70, 0.20, 0.25).
@@ -323,14 +324,11 @@ def test_render_cli_writes_the_videos(monkeypatch, tmp_path, capsys, renderer, t
     assert str(out) in capsys.readouterr().out
 
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 
 
 @pytest.mark.render
 @pytest.mark.browser
-@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="Debian chromium is not installed")
+@pytest.mark.skipif(not have_chromium(), reason="Debian chromium is not installed")
 def test_chromium_plays_both_video_formats(renderer, task, tmp_path):
     import functools
     import http.server
@@ -353,8 +351,7 @@ def test_chromium_plays_both_video_formats(renderer, task, tmp_path):
     thread.start()
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS,
-                                        headless=True)
+            browser = launch(p)
             try:
                 page = browser.new_page()
                 page.goto(f"http://127.0.0.1:{server.server_address[1]}/index.html")

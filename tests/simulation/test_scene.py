@@ -11,7 +11,16 @@ from coactive.simulation.catalogue import get_task
 from coactive.simulation.planner import endpoint_configs
 from coactive.simulation.robot import BaxterArm
 from coactive.simulation.scene import HORIZON, CheckoutScene, person_parts, world_primitives
-from coactive.simulation.tasks import ATTRIBUTES, Counter, Item, Person, Pose, SceneObject, Shape, Task
+from coactive.simulation.tasks import (
+    ATTRIBUTES,
+    Counter,
+    Item,
+    Person,
+    Pose,
+    SceneObject,
+    Shape,
+    Task,
+)
 
 pytestmark = pytest.mark.sim
 

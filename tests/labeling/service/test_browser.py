@@ -9,17 +9,15 @@ from pathlib import Path
 import pytest
 
 from coactive.datasets.dataset import Dataset
+from tests.browser import have_chromium, launch
 from tests.labeling.service._util import ServerProcess
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run"]
 PROGRESS = "document.getElementById('progress').textContent === '{}'"
 STATUS = "document.getElementById('status').textContent === '{}'"
 
 pytestmark = [
     pytest.mark.browser,
-    pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed"),
+    pytest.mark.skipif(not have_chromium(), reason="Debian chromium is not installed"),
 ]
 
 
@@ -31,7 +29,7 @@ def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_p
     server = ServerProcess(dataset, "--ratings-per-trajectory", "2").start()
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
+            browser = launch(p)
             page = browser.new_page(viewport={"width": 1200, "height": 900})
             page.goto(server.url + "/")
             # the token is asked once
