@@ -19,7 +19,9 @@ _STAGE_CLIS = (
     "coactive.simulation.cli",
     "coactive.datasets.cli",
     "coactive.labeling.cli",
+    "coactive.learners.cli",
     "coactive.reports.cli",
+    "coactive.check_cli",
     "coactive.demo",
 )
 
@@ -35,13 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"coactive {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="JOB", title="jobs")
     for name in _STAGE_CLIS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name:  # stage has no CLI yet
-                continue
-            raise
-        module.register(sub)
+        importlib.import_module(name).register(sub)
     return parser
 
 

@@ -93,10 +93,9 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), *, progress: bo
                              alphas=config.regret_alphas, noises=config.regret_noises),
     }
     for k, (name, overrides) in enumerate(studies.items(), start=3):
-        cfg = load_config(name, None, {**overrides, "seed": config.seed,
-                                       "workers": config.workers})
+        cfg = load_config(name, None, {**overrides, "seed": config.seed})
         run = out / name
-        res = run_study(cfg, ds_dir, run)
+        res = run_study(cfg, ds_dir, run, workers=config.workers)
         report = build_report(run)
         log(f"[{k}/5] study {name}: {res.cells_run} of {res.cells_total} cells run; "
             f"{sum(v.held for v in report.verdicts)} of {len(report.verdicts)} expected "

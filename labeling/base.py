@@ -16,8 +16,10 @@ distance between the task's worst and best candidate, whatever the user's units.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -30,14 +32,51 @@ if TYPE_CHECKING:  # pragma: no cover
     from coactive.simulation.trajectory import Trajectory
 
 
+@dataclass(frozen=True)
+class UserCapabilities:
+    """What a study runner needs to know about a simulated user's preference model, declared by
+    the model's class (the runner never tests a user's name; :mod:`coactive.labeling.registry`)."""
+
+    realisable: bool = False
+    """s* = w* . phi over the learners' own features: TPP's model is realisable and the regret
+    bound can be evaluated exactly. The model then exposes ``norm_w_`` (||w*||)."""
+    true_scores: bool = True
+    """It gives s* for every candidate, so regret is defined."""
+    myopia: bool = False
+    """:meth:`PreferenceModel.score_trajectories` accepts ``gamma`` < 1 (per-step scores)."""
+    personas: bool = False
+    """It is built with a named persona (``--persona``)."""
+    seeded: bool = False
+    """Its s* depends on the seed it is built with: one user per seed (a linear user's w*)."""
+    needs_trajectories: bool = False
+    """It judges the candidates' geometry (``CandidateSet.trajectories``), not phi."""
+    noise: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    """:class:`~coactive.labeling.feedback.NoiseModel` settings its choices always have on top
+    of the study's noise level (for example ``beta`` for a Bradley-Terry chooser)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "noise", MappingProxyType(
+            {str(k): float(v) for k, v in dict(self.noise).items()}))
+
+    def as_dict(self) -> dict[str, object]:
+        return {"realisable": self.realisable, "true_scores": self.true_scores,
+                "myopia": self.myopia, "personas": self.personas, "seeded": self.seeded,
+                "needs_trajectories": self.needs_trajectories, "noise": dict(self.noise)}
+
+
 class PreferenceModel(ABC):
     """A user's hidden score s*(x, y): higher is better."""
 
     name: str = "model"
     """Short name used in labeller ids (``expert``, ``linear``)."""
 
-    supports_myopia: bool = False
-    """Whether :meth:`score_trajectories` accepts per-time-step weights (``time_weights``)."""
+    capabilities: ClassVar[UserCapabilities] = UserCapabilities()
+    """What the study runner needs to know about this user (:class:`UserCapabilities`)."""
+
+    @property
+    def supports_myopia(self) -> bool:
+        """Whether :meth:`score_trajectories` accepts ``gamma`` < 1 (``capabilities.myopia``)."""
+        return self.capabilities.myopia
 
     @abstractmethod
     def score(self, cs: CandidateSet) -> np.ndarray:
@@ -113,4 +152,6 @@ def normalised(scores: np.ndarray) -> np.ndarray:
     return (s - s.min()) / spread(s)
 
 
-__all__ = ["FeedbackSource", "Labeller", "PreferenceModel", "normalised", "spread"]
+__all__ = [
+    "FeedbackSource", "Labeller", "PreferenceModel", "UserCapabilities", "normalised", "spread",
+]

@@ -102,18 +102,25 @@ def label_dataset(
     """Rate every candidate of ``dataset`` (a :class:`coactive.datasets.Dataset`) and append the
     ratings to its ``labels`` table (source ``simulated``); returns the table written.
 
-    ``user``: ``expert`` (with ``persona``), ``linear`` (w* from ``seed``) or a model.
+    ``user``: a registered simulated user's name (``expert`` with ``persona``, ``linear`` with
+    w* from ``seed``, or a plugin's; :mod:`coactive.labeling.registry`) or a model.
     """
     import pyarrow as pa
 
     from coactive.datasets.schemas import schema
-    from coactive.labeling.preferences import ExpertUser, make_user
+    from coactive.labeling.registry import spec
 
-    model = make_user(user, persona=persona, seed=seed) if isinstance(user, str) else user
-    persona_name = model.persona.name if isinstance(model, ExpertUser) else None
+    if isinstance(user, str):
+        s = spec(user)
+        model = s.make(persona=persona if s.capabilities.personas else None, seed=seed)
+    else:
+        model = user
+    caps = model.capabilities
+    persona_name = getattr(getattr(model, "persona", None), "name", None) \
+        if caps.personas else None
     labeller = model.labeller_id
     lab = LikertLabeller(model, bias=bias, noise=noise, seed=seed)
-    need_traj = isinstance(model, ExpertUser)
+    need_traj = caps.needs_trajectories
     now = datetime.now(UTC)
     rows: dict[str, list] = {
         k: []

@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coactive.errors import ConfigError
-from coactive.labeling.base import PreferenceModel
+from coactive.labeling.base import PreferenceModel, UserCapabilities
 from coactive.seeding import np_random
 from coactive.simulation.feature_layout import PHI_DIM
 from coactive.simulation.tasks import Shape, Task
@@ -265,7 +265,7 @@ class ExpertUser(PreferenceModel):
     """
 
     name = "expert"
-    supports_myopia = True
+    capabilities = UserCapabilities(myopia=True, personas=True, needs_trajectories=True)
 
     def __init__(self, persona: str | Persona = "default", *, use_fk: bool = True) -> None:
         self.persona = get_persona(persona)
@@ -445,7 +445,7 @@ class LinearUser(PreferenceModel):
     """
 
     name = "linear"
-    supports_myopia = False
+    capabilities = UserCapabilities(realisable=True, seeded=True)
 
     def __init__(self, w: np.ndarray | None = None, seed: int | None = 0) -> None:
         if w is None:

@@ -16,7 +16,10 @@ feedback, nor the user's scores.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -88,11 +91,82 @@ def check_ratings(candidate_sets: Sequence[CandidateSet], ratings) -> list[np.nd
     return out
 
 
+@dataclass(frozen=True)
+class LearnerCapabilities:
+    """What a study runner needs to know about a learner, declared by the learner itself
+    (scikit-learn's tags, not names: the runner never tests a learner's name).
+
+    Each learner class sets ``capabilities = LearnerCapabilities(...)``; a plugin's factory may
+    carry the attribute too (:mod:`coactive.learners.registry`).
+    """
+
+    online: bool = True
+    """It learns from each round's feedback. False: it ranks by a fixed per-candidate score,
+    which the runner computes once per task (Manual, Geometric, Oracle-SVM)."""
+    needs_trajectories: bool = False
+    """It scores the candidates' geometry (``CandidateSet.trajectories``), not only phi."""
+    pretrain_from_feedback: bool = False
+    """It can be pre-trained by replaying other tasks' feedback (:meth:`Learner.fit_feedback`):
+    the registry then also offers ``NAME-pretrained``, played after the same interaction on the
+    study's training tasks."""
+    fit_on_ratings: bool = False
+    """It must be fitted on the user's 1-5 ratings of the training tasks (:meth:`Learner.fit`)
+    before it can rank (Oracle-SVM)."""
+    hindsight: Mapping[str, tuple[float, ...]] = field(
+        default_factory=lambda: MappingProxyType({}))
+    """Hyper-parameters chosen in hindsight, each with its default grid: the study plays the
+    learner once per grid value and keeps the best (MMP-online's C, as the paper does)."""
+    regret_bound: bool = False
+    """The preference perceptron's regret bound holds for it (reports draw it and check it)."""
+
+    def __post_init__(self) -> None:
+        grids = {}
+        for param, grid in dict(self.hindsight).items():
+            values = tuple(float(v) for v in grid)
+            if not values or not all(np.isfinite(values)):
+                raise ConfigError(f"hindsight grid of {param!r} must be finite numbers, "
+                                  f"got {grid!r}")
+            grids[str(param)] = values
+        object.__setattr__(self, "hindsight", MappingProxyType(grids))
+        if self.fit_on_ratings and self.online:
+            raise ConfigError("a learner fitted on ratings that also learns online is not "
+                              "supported: declare online=False")
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain JSON (for ``study.json`` and ``coactive learners list --json``)."""
+        return {"online": self.online, "needs_trajectories": self.needs_trajectories,
+                "pretrain_from_feedback": self.pretrain_from_feedback,
+                "fit_on_ratings": self.fit_on_ratings,
+                "hindsight": {k: list(v) for k, v in self.hindsight.items()},
+                "regret_bound": self.regret_bound}
+
+
+def choose_in_hindsight(
+    grid: Iterable[float], run_fn: Callable[[float], float]
+) -> tuple[float, dict[float, float]]:
+    """Choose a hyper-parameter in hindsight: ``run_fn(value)`` plays the learner with that
+    value and returns its figure of merit (higher is better). Returns the best value (the
+    smallest among ties) and every value's figure, for the record."""
+    results: dict[float, float] = {}
+    for v in grid:
+        v = float(v)
+        if not np.isfinite(v):
+            raise ConfigError(f"hindsight grid values must be finite, got {v!r}")
+        results[v] = float(run_fn(v))
+    if not results:
+        raise ConfigError("the hindsight grid is empty")
+    best = max(results.values())
+    return min(v for v, r in results.items() if r == best), results
+
+
 class Learner(BaseEstimator, ABC):
     """Ranks a task's candidate trajectories and (for the online learners) learns from feedback."""
 
     #: Public name stem (see :mod:`coactive.learners.registry`); subclasses refine :attr:`name`.
     _base_name: str = "learner"
+
+    capabilities: ClassVar[LearnerCapabilities] = LearnerCapabilities()
+    """What the study runner needs to know about this learner (see :class:`LearnerCapabilities`)."""
 
     @property
     def name(self) -> str:
@@ -159,6 +233,8 @@ def resolve_initial_weights(initial_weights, sl: slice, name: str) -> np.ndarray
 __all__ = [
     "FeedbackRecord",
     "Learner",
+    "LearnerCapabilities",
+    "choose_in_hindsight",
     "check_feedback",
     "check_ratings",
     "is_fitted",

@@ -32,7 +32,7 @@ import numpy as np
 
 from coactive.datasets.candidates import CandidateSet
 from coactive.errors import ConfigError
-from coactive.learners.base import Learner
+from coactive.learners.base import Learner, LearnerCapabilities
 from coactive.simulation.tasks import Person, Task
 from coactive.simulation.trajectory import Trajectory
 
@@ -80,6 +80,7 @@ class ManualPlanner(Learner):
     """
 
     _base_name = "manual"
+    capabilities = LearnerCapabilities(online=False, needs_trajectories=True)
 
     def __init__(
         self,
@@ -141,6 +142,7 @@ class Geometric(Learner):
     """Preference-blind: the shortest joint-space path first (the paper's BiRRT baseline)."""
 
     _base_name = "geometric"
+    capabilities = LearnerCapabilities(online=False, needs_trajectories=True)
 
     def __init__(self):
         pass

@@ -22,8 +22,9 @@ cost therefore grows at most linearly in the number of past feedbacks, and less 
 duality gap falls below ``tol`` (relative) early. The duality gap bounds the primal
 sub-optimality, so ``duality_gap_`` says how exact each round's solve was.
 
-C is chosen in hindsight by the study runner (the paper does so to favour MMP-online):
-:meth:`MMPOnline.select_C_in_hindsight` runs a study once per C of a grid and keeps the best.
+C is chosen in hindsight by the study runner (the paper does so to favour MMP-online): the
+learner declares it (``capabilities.hindsight``, grid :data:`C_GRID`), and the study plays it
+once per C and keeps the best (:func:`coactive.learners.base.choose_in_hindsight`).
 """
 
 from __future__ import annotations
@@ -35,11 +36,17 @@ import numpy as np
 
 from coactive.datasets.candidates import CandidateSet
 from coactive.errors import ConfigError
-from coactive.learners.base import Learner, check_feedback, resolve_initial_weights
+from coactive.learners.base import (
+    Learner,
+    LearnerCapabilities,
+    check_feedback,
+    choose_in_hindsight,
+    resolve_initial_weights,
+)
 from coactive.simulation.feature_layout import group_slice
 
-C_GRID: tuple[float, ...] = (1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
-"""The default grid for choosing C in hindsight."""
+C_GRID: tuple[float, ...] = (0.01, 0.1, 1.0, 10.0, 100.0)
+"""The grid C is chosen from in hindsight (the study's ``mmp_c_grid`` defaults to it)."""
 
 
 @dataclass
@@ -85,6 +92,7 @@ class MMPOnline(Learner):
     """
 
     _base_name = "mmp-online"
+    capabilities = LearnerCapabilities(pretrain_from_feedback=True, hindsight={"C": C_GRID})
 
     def __init__(
         self,
@@ -220,17 +228,11 @@ class MMPOnline(Learner):
         its figure of merit (higher is better, e.g. mean nDCG@1 over rounds); ``grid`` None means
         :data:`C_GRID`. Returns the best C (the smallest among ties) and every C's figure, for
         the record."""
-        grid = C_GRID if grid is None else grid
-        results: dict[float, float] = {}
-        for c in grid:
-            c = float(c)
-            if not (np.isfinite(c) and c > 0):
-                raise ConfigError(f"C grid values must be positive, got {c!r}")
-            results[c] = float(run_fn(c))
-        if not results:
-            raise ConfigError("the C grid is empty")
-        best = max(results.values())
-        return min(c for c, r in results.items() if r == best), results
+        grid = C_GRID if grid is None else tuple(grid)
+        bad = [c for c in grid if not (np.isfinite(float(c)) and float(c) > 0)]
+        if bad:
+            raise ConfigError(f"C grid values must be positive, got {bad[0]!r}")
+        return choose_in_hindsight(grid, run_fn)
 
 
 __all__ = ["C_GRID", "MMPOnline"]

@@ -28,7 +28,7 @@ from threadpoolctl import threadpool_limits
 
 from coactive.datasets.candidates import CandidateSet
 from coactive.errors import ConfigError, NotFittedError
-from coactive.learners.base import Learner, check_ratings
+from coactive.learners.base import Learner, LearnerCapabilities, check_ratings
 from coactive.simulation.feature_layout import group_slice
 
 
@@ -113,6 +113,7 @@ class OracleSVM(Learner):
     """
 
     _base_name = "oracle-svm"
+    capabilities = LearnerCapabilities(online=False, fit_on_ratings=True)
 
     def __init__(
         self, C: float = 1.0, features: str = "all", tol: float = 1e-6, max_iter: int = 500

@@ -25,7 +25,13 @@ import weakref
 import numpy as np
 
 from coactive.datasets.candidates import CandidateSet
-from coactive.learners.base import Learner, check_feedback, resolve_initial_weights, stable_rank
+from coactive.learners.base import (
+    Learner,
+    LearnerCapabilities,
+    check_feedback,
+    resolve_initial_weights,
+    stable_rank,
+)
 from coactive.simulation.feature_layout import group_slice
 
 GRAM_MAX = 4096
@@ -70,6 +76,7 @@ class TPP(Learner):
     """
 
     _base_name = "tpp"
+    capabilities = LearnerCapabilities(pretrain_from_feedback=True, regret_bound=True)
 
     def __init__(self, features: str = "all", initial_weights=None):
         self.features = features

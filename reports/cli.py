@@ -28,8 +28,10 @@ def register(subparsers) -> None:
     p.add_argument("--out", required=True, help="RUN directory")
     p.add_argument("--preset", help="table1, generalization, regret-bound or user-study")
     p.add_argument("--config", help="TOML file of study settings")
-    p.add_argument("--algorithms", type=_names, help="comma-separated learner names")
-    p.add_argument("--user", choices=("linear", "expert"))
+    p.add_argument("--algorithms", type=_names,
+                   help="comma-separated learner names (`coactive learners list`)")
+    p.add_argument("--user", help="simulated user: expert, linear or a plugin's "
+                                  "(`coactive users list`)")
     p.add_argument("--persona", type=_names, dest="personas",
                    help="expert persona(s), comma-separated")
     p.add_argument("--alpha", type=_floats, dest="alphas", help="e.g. 0.1,0.25,0.5,1")
@@ -39,11 +41,13 @@ def register(subparsers) -> None:
     p.add_argument("--seeds", type=int, help="seeds per cell")
     p.add_argument("--seed", type=int, help="base seed")
     p.add_argument("--tasks", type=_names, help="task ids (default: every base task)")
-    p.add_argument("--workers", type=int,
+    p.add_argument("--workers", type=int, default=0,
                    help="Ray CPUs (default all cores; -1: in this process, no Ray)")
+    p.add_argument("--batch-size", type=int, default=0, dest="batch_size",
+                   help="cells per Ray task (default: from the grid size and the CPUs)")
     p.add_argument("--ray-address", dest="ray_address",
                    help="join this Ray cluster (default: RAY_ADDRESS, else a local instance)")
-    p.add_argument("--no-record", dest="record", action="store_const", const=False,
+    p.add_argument("--no-record", dest="record", action="store_false",
                    help="skip RUN/study.rrd")
     p.add_argument("--report", action="store_true", help="write the report when done")
     p.set_defaults(func=_study)
@@ -62,16 +66,18 @@ def register(subparsers) -> None:
 
 
 _OVERRIDES = ("algorithms", "user", "personas", "alphas", "noises", "feedback", "rounds",
-              "seeds", "seed", "tasks", "workers", "ray_address", "record")
+              "seeds", "seed", "tasks")
 
 
 def _study(args) -> int:
     from tqdm import tqdm
 
-    from coactive.reports.study import load_config, run_study
+    from coactive.reports.study import RunSettings, load_config, run_study
 
     cfg = load_config(args.preset, args.config,
                       {k: getattr(args, k) for k in _OVERRIDES if getattr(args, k) is not None})
+    settings = RunSettings(workers=args.workers, ray_address=args.ray_address,
+                           batch_size=args.batch_size, record=args.record)
     bar = tqdm(total=0, unit="cell", desc=f"study {cfg.study}")
 
     def progress(done: int, total: int) -> None:
@@ -80,12 +86,12 @@ def _study(args) -> int:
         bar.refresh()
 
     try:
-        res = run_study(cfg, args.dataset, args.out, progress=progress)
+        res = run_study(cfg, args.dataset, args.out, settings, progress=progress)
     finally:
         bar.close()
     print(f"{res.cells_run} cells run ({res.cells_total - res.cells_run} already done) in "
           f"{res.seconds:.1f} s; results in {res.run}/rounds")
-    if cfg.record:
+    if settings.record:
         print(f"recording: {res.run}/study.rrd")
     if args.report:
         return _report(argparse.Namespace(run=args.out))

@@ -82,6 +82,30 @@ PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
 """Preset name -> StudyConfig fields."""
 
 
+PAPER_TABLE1: MappingProxyType[str, tuple[tuple[float, float], ...]] = MappingProxyType({
+    "geometric": ((0.46, 0.48), (0.45, 0.39), (0.31, 0.30), (0.40, 0.39)),
+    "manual": ((0.61, 0.62), (0.77, 0.77), (0.33, 0.31), (0.57, 0.57)),
+    "tpp:object-object": ((0.68, 0.68), (0.80, 0.79), (0.79, 0.73), (0.76, 0.74)),
+    "tpp:robot-arm": ((0.82, 0.77), (0.78, 0.72), (0.80, 0.69), (0.80, 0.73)),
+    "tpp:object-trajectory": ((0.85, 0.81), (0.88, 0.84), (0.85, 0.72), (0.86, 0.79)),
+    "tpp:object-environment": ((0.70, 0.69), (0.75, 0.74), (0.81, 0.65), (0.75, 0.69)),
+    "tpp": ((0.88, 0.84), (0.90, 0.85), (0.90, 0.80), (0.89, 0.83)),
+    "mmp-online": ((0.47, 0.50), (0.54, 0.56), (0.33, 0.30), (0.45, 0.46)),
+})
+"""The paper's Table 1 (Jain et al. 2013): (nDCG@1, nDCG@3) per activity type (manipulation,
+environment, human centric) and the mean, per algorithm of the ``table1`` preset."""
+
+PAPER_REFERENCES: MappingProxyType[str, MappingProxyType] = MappingProxyType({
+    "table1": PAPER_TABLE1,
+})
+"""Study name -> the paper's numbers the report prints beside that study's table."""
+
+
+def paper_reference(study: str) -> MappingProxyType | None:
+    """The paper's table for a study of that name (None: the paper has none)."""
+    return PAPER_REFERENCES.get(study)
+
+
 def preset(name: str) -> dict[str, Any]:
     """A copy of preset ``name``'s fields; an unknown name raises :class:`ConfigError`."""
     try:
@@ -90,4 +114,7 @@ def preset(name: str) -> dict[str, Any]:
         raise ConfigError(f"unknown preset {name!r}; known: {', '.join(PRESETS)}") from None
 
 
-__all__ = ["USER_STUDY_PERSONAS", "PRESETS", "TABLE1_ALGORITHMS", "TPP_GROUPS", "preset"]
+__all__ = [
+    "PAPER_REFERENCES", "PAPER_TABLE1", "PRESETS", "TABLE1_ALGORITHMS", "TPP_GROUPS",
+    "USER_STUDY_PERSONAS", "paper_reference", "preset",
+]

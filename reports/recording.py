@@ -383,7 +383,7 @@ def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = 
     import os
 
     rr = _rr()
-    from coactive.reports.study import read_rounds, read_study, read_trace
+    from coactive.reports.study.tables import read_rounds, read_study, read_trace
 
     run = Path(run)
     out = Path(path) if path is not None else run / "study.rrd"

@@ -28,37 +28,109 @@ from typing import Any
 
 import numpy as np
 
+from coactive.reports.presets import paper_reference
+
 ACTIVITY_COLUMNS: tuple[tuple[str, str], ...] = (
     ("manipulation", "Manipulation centric"),
     ("environment", "Environment centric"),
     ("human", "Human centric"),
 )
 
-PAPER_TABLE1: dict[str, tuple[tuple[float, float], ...]] = {
-    "geometric": ((0.46, 0.48), (0.45, 0.39), (0.31, 0.30), (0.40, 0.39)),
-    "manual": ((0.61, 0.62), (0.77, 0.77), (0.33, 0.31), (0.57, 0.57)),
-    "tpp:object-object": ((0.68, 0.68), (0.80, 0.79), (0.79, 0.73), (0.76, 0.74)),
-    "tpp:robot-arm": ((0.82, 0.77), (0.78, 0.72), (0.80, 0.69), (0.80, 0.73)),
-    "tpp:object-trajectory": ((0.85, 0.81), (0.88, 0.84), (0.85, 0.72), (0.86, 0.79)),
-    "tpp:object-environment": ((0.70, 0.69), (0.75, 0.74), (0.81, 0.65), (0.75, 0.69)),
-    "tpp": ((0.88, 0.84), (0.90, 0.85), (0.90, 0.80), (0.89, 0.83)),
-    "mmp-online": ((0.47, 0.50), (0.54, 0.56), (0.33, 0.30), (0.45, 0.46)),
-}
-"""The paper's Table 1: (nDCG@1, nDCG@3) per activity type and the mean, per algorithm."""
+@dataclass(frozen=True)
+class StudyLearners:
+    """What the report knows of a run's learners and user: their labels and declared
+    capabilities, as ``RUN/study.json`` recorded them (so a report needs no plugin installed;
+    runs older than that record are looked up in the registries). The report branches on
+    these, never on a learner's or user's name."""
 
-ROW_LABELS: dict[str, str] = {
-    "geometric": "Geometric",
-    "manual": "Manual",
-    "tpp:object-object": "TPP, obj-obj interaction",
-    "tpp:robot-arm": "TPP, robot arm config",
-    "tpp:object-trajectory": "TPP, object trajectory",
-    "tpp:object-environment": "TPP, object environment",
-    "tpp": "TPP (all features)",
-    "mmp-online": "MMP-online",
-    "oracle-svm": "Oracle-SVM",
-    "tpp-pretrained": "TPP pre-trained",
-    "mmp-online-pretrained": "MMP-online pre-trained",
-}
+    order: tuple[str, ...]
+    """The study's algorithms, in its order."""
+    info: dict[str, dict[str, Any]]
+    """name -> :meth:`coactive.learners.registry.LearnerSpec.describe`."""
+    user: dict[str, Any]
+    """:meth:`coactive.labeling.registry.UserSpec.describe` of the study's user."""
+    focus: str | None
+    """The learner every other one is compared with."""
+
+    @classmethod
+    def of(cls, study: dict[str, Any], algorithms: Sequence[str] = ()) -> StudyLearners:
+        cfg = study.get("config", {})
+        order = list(cfg.get("algorithms") or [])
+        order += [a for a in algorithms if a not in order]
+        info = dict(study.get("learners") or {})
+        for a in order:
+            if a not in info:
+                info[a] = _registered(a)
+        user = study.get("user") or _registered_user(cfg.get("user"))
+        focus = cfg.get("focus") or _default_focus(order, info)
+        return cls(tuple(order), info, user, focus if focus in order else None)
+
+    def label(self, a: str) -> str:
+        return str(self.info.get(a, {}).get("label") or a)
+
+    def caps(self, a: str) -> dict[str, Any]:
+        return dict(self.info.get(a, {}).get("capabilities") or {})
+
+    def sort(self, algs: Sequence[str]) -> list[str]:
+        """``algs`` in the study's order (others after, by name)."""
+        rank = {a: i for i, a in enumerate(self.order)}
+        return sorted(algs, key=lambda a: (rank.get(a, len(rank)), a))
+
+    def feature_groups_of(self, focus: str, algs: Sequence[str]) -> list[str]:
+        """The learners of ``focus``'s family that rank on one feature group only."""
+        fam = self.info.get(focus, {}).get("family")
+        return [a for a in self.sort(algs) if a != focus
+                and self.info.get(a, {}).get("family") == fam
+                and self.info.get(a, {}).get("features", "all") != "all"]
+
+    def pretrained_pairs(self, algs: Sequence[str]) -> list[tuple[str, str]]:
+        """(pre-trained, its untrained counterpart) for the pairs both present."""
+        present = set(algs)
+        return [(a, self.info[a]["untrained"]) for a in self.sort(algs)
+                if self.info.get(a, {}).get("pretrained")
+                and self.info[a].get("untrained") in present]
+
+    def bounded(self, algs: Sequence[str]) -> list[str]:
+        """Learners the preference perceptron's regret bound holds for (all features)."""
+        return [a for a in self.sort(algs) if self.caps(a).get("regret_bound")
+                and self.info[a].get("features", "all") == "all"]
+
+    @property
+    def realisable_user(self) -> bool:
+        return bool((self.user.get("capabilities") or {}).get("realisable"))
+
+
+def _registered(name: str) -> dict[str, Any]:
+    from coactive.errors import ConfigError
+    from coactive.learners.registry import spec
+
+    try:
+        return spec(name).describe()
+    except ConfigError:  # a plugin that is not installed here: its name is all we have
+        return {"name": name, "label": name, "capabilities": {}, "family": name,
+                "features": "all", "pretrained": False, "untrained": None}
+
+
+def _registered_user(name: str | None) -> dict[str, Any]:
+    from coactive.errors import ConfigError
+    from coactive.labeling.registry import spec
+
+    try:
+        return spec(str(name)).describe()
+    except ConfigError:
+        return {"name": name, "label": name, "capabilities": {}}
+
+
+def _default_focus(order: Sequence[str], info: dict[str, dict[str, Any]]) -> str | None:
+    """The first online, untrained learner on all features (TPP in the paper's presets)."""
+    for a in order:
+        d = info.get(a, {})
+        if ((d.get("capabilities") or {}).get("online", True) and not d.get("pretrained")
+                and d.get("features", "all") == "all"):
+            return a
+    return order[0] if order else None
+
+
 BOUND_RATE = -0.5
 """The bound's log-log slope in T (without slack)."""
 
@@ -164,11 +236,6 @@ def table1(df) -> dict[str, dict[str, tuple[float, float, float, float]]]:
     return out
 
 
-def _order(algs: Sequence[str]) -> list[str]:
-    pref = list(ROW_LABELS)
-    return sorted(algs, key=lambda a: (pref.index(a) if a in pref else len(pref), a))
-
-
 # --------------------------------------------------------------------------------------------
 # Verdicts
 
@@ -181,8 +248,8 @@ def _paired(df, a: str, b: str, value: str) -> tuple[np.ndarray, np.ndarray]:
     return sa.loc[common].to_numpy(), sb.loc[common].to_numpy()
 
 
-def _compare(df, a: str, b: str, value: str, label: str, higher_better: bool = True,
-             claim: str | None = None) -> Verdict | None:
+def _compare(df, a: str, b: str, value: str, label: str, meta: StudyLearners,
+             higher_better: bool = True, claim: str | None = None) -> Verdict | None:
     xa, xb = _paired(df, a, b, value)
     if xa.size == 0:
         return None
@@ -196,48 +263,58 @@ def _compare(df, a: str, b: str, value: str, label: str, higher_better: bool = T
         sig = "; the difference's 95% CI " + (
             "excludes 0" if (lo > 0 or hi < 0) else "includes 0")
     word = "above" if higher_better else "below"
-    name_a, name_b = ROW_LABELS.get(a, a), ROW_LABELS.get(b, b)
+    name_a, name_b = meta.label(a), meta.label(b)
     text = claim or f"{name_a} {word} {name_b} in {label}"
     ev = (f"{'yes' if held else 'no'}: {fmt_ci(ma, ha)} vs {fmt_ci(mb, hb)} "
           f"(95% CI over {xa.size} seeds); difference {fmt_ci(md, hd)}{sig}")
     return Verdict(text, held, ev, {"a": ma, "b": mb, "diff": md, "n_seeds": float(xa.size)})
 
 
-def table1_verdicts(df) -> list[Verdict]:
+def table1_verdicts(df, meta: StudyLearners) -> list[Verdict]:
+    """The study's focus learner against every other learner in nDCG@1 and @3, and against
+    each one-feature-group learner of its family ("all features together above one group")."""
     out: list[Verdict] = []
     algs = set(df["algorithm"])
-    if "tpp" not in algs:
+    focus = meta.focus
+    if focus not in algs:
         return out
-    for base in ("mmp-online", "manual", "geometric", "oracle-svm"):
-        if base in algs:
-            for value, label in (("ndcg1", "mean nDCG@1"), ("ndcg3", "mean nDCG@3")):
-                v = _compare(df, "tpp", base, value, label + " over the rounds")
-                if v:
-                    out.append(v)
-    groups = [a for a in algs if a.startswith("tpp:")]
-    for g in _order(groups):
-        v = _compare(df, "tpp", g, "ndcg1", "mean nDCG@1 over the rounds",
-                     claim=f"All features together above {ROW_LABELS.get(g, g)} alone "
+    groups = meta.feature_groups_of(focus, list(algs))
+    for other in meta.sort(list(algs - {focus} - set(groups))):
+        for value, label in (("ndcg1", "mean nDCG@1"), ("ndcg3", "mean nDCG@3")):
+            v = _compare(df, focus, other, value, label + " over the rounds", meta)
+            if v:
+                out.append(v)
+    for g in groups:
+        v = _compare(df, focus, g, "ndcg1", "mean nDCG@1 over the rounds", meta,
+                     claim=f"All features together above {meta.label(g)} alone "
                            "in mean nDCG@1")
         if v:
             out.append(v)
     return out
 
 
-def regret_verdicts(df) -> list[Verdict]:
-    """The regret-bound study's checks (rows with a bound: the linear user)."""
+def regret_verdicts(df, meta: StudyLearners) -> list[Verdict]:
+    """The regret-bound study's checks (rows with a bound: a realisable user), for every
+    learner the bound holds for."""
     out: list[Verdict] = []
     lin = df[df["bound"].notna()]
     if lin.empty:
         return out
-    tpp = lin[lin["algorithm"] == "tpp"]
+    for alg in meta.bounded(list(set(lin["algorithm"]))):
+        out.extend(_bound_verdicts(lin[lin["algorithm"] == alg], meta.label(alg)))
+    out.extend(slack_verdicts(lin, "avg_regret", meta, higher_better=False))
+    return out
+
+
+def _bound_verdicts(tpp, name: str) -> list[Verdict]:
+    out: list[Verdict] = []
     if not tpp.empty:
         ratio = tpp["avg_regret"] / tpp["bound"]
         worst = tpp.loc[ratio.idxmax()]
         held = bool((tpp["avg_regret"] <= tpp["bound"] * (1 + 1e-9) + 1e-12).all())
         n_cells = tpp.groupby(["alpha", "noise", "task_id", "seed"]).ngroups
         out.append(Verdict(
-            "TPP's average regret below the bound at every T (every cell)", held,
+            f"{name}'s average regret below the bound at every T (every cell)", held,
             f"{'yes' if held else 'NO (a bug)'}: {len(tpp)} rounds of {n_cells} cells checked; "
             f"largest REG_T / bound {float(ratio.max()):.3f} (alpha {worst['alpha']:g}, noise "
             f"{worst['noise']:g}, T {int(worst['round'])})",
@@ -254,10 +331,10 @@ def regret_verdicts(df) -> list[Verdict]:
             held = slope <= BOUND_RATE
             below = bool((sub["avg_regret"] <= sub["bound"] * (1 + 1e-9) + 1e-12).all())
             out.append(Verdict(
-                f"TPP's log-log slope of average regret vs T (alpha {alpha:g}, noise {noise0:g}) "
-                f"at least as steep as the bound's {BOUND_RATE}",
+                f"{name}'s log-log slope of average regret vs T (alpha {alpha:g}, noise "
+                f"{noise0:g}) at least as steep as the bound's {BOUND_RATE}",
                 bool(held),
-                f"TPP slope {slope:.2f}: {'at least as steep as' if held else 'shallower than'} "
+                f"{name} slope {slope:.2f}: {'at least as steep as' if held else 'shallower than'} "
                 f"the bound's {BOUND_RATE} (fitted bound curve {bslope:.2f}); regret "
                 f"{'below' if below else 'NOT below'} the bound at every T",
                 {"slope": slope, "bound_slope": bslope, "alpha": float(alpha)}))
@@ -276,14 +353,13 @@ def regret_verdicts(df) -> list[Verdict]:
                 f"Final average regret grows as alpha shrinks (noise {noise0:g})", bool(held),
                 f"{'yes' if held else 'no'}: {text} (95% CI over seeds)",
                 {f"alpha_{a:g}": means[a][0] for a in alphas}))
-        floor = _floor_verdict(tpp)
+        floor = _floor_verdict(tpp, name)
         if floor:
             out.append(floor)
-    out.extend(slack_verdicts(lin, "avg_regret", higher_better=False))
     return out
 
 
-def _floor_verdict(tpp) -> Verdict | None:
+def _floor_verdict(tpp, name: str) -> Verdict | None:
     """With slack, REG_T at the last round should track the slack term (1/(alpha T)) sum xi_t
     across the (alpha, noise) settings: a positive rank correlation over at least 3 of them."""
     from scipy.stats import spearmanr
@@ -302,63 +378,77 @@ def _floor_verdict(tpp) -> Verdict | None:
     pairs = "; ".join(f"alpha {a:g} noise {n:g}: REG_T {r['avg_regret']:.4f}, slack term "
                       f"{r['term']:.4f}" for (a, n), r in per.iterrows())
     return Verdict(
-        "With noisy feedback, TPP's final regret tracks the slack term (1/(alpha T)) sum xi_t",
+        f"With noisy feedback, {name}'s final regret tracks the slack term (1/(alpha T)) "
+        "sum xi_t",
         bool(held), f"{'yes' if held else 'no'}: Spearman rho {rho:.2f} over {len(per)} "
                     f"settings ({pairs})", {"rho": rho})
 
 
-def slack_verdicts(df, value: str, higher_better: bool) -> list[Verdict]:
-    """TPP less hurt by feedback noise than MMP-online: the change of ``value`` at the final
-    round from the lowest noise level to each higher one, averaged over alpha, per seed."""
+def slack_verdicts(df, value: str, meta: StudyLearners,
+                   higher_better: bool) -> list[Verdict]:
+    """The focus learner less hurt by feedback noise than each other online learner of another
+    family: the change of ``value`` at the final round from the lowest noise level to each
+    higher one, averaged over alpha, per seed."""
     out: list[Verdict] = []
     noises = sorted(df["noise"].unique())
     algs = set(df["algorithm"])
-    if len(noises) < 2 or not {"tpp", "mmp-online"} <= algs:
+    focus = meta.focus
+    if len(noises) < 2 or focus not in algs:
         return out
+    fam = meta.info.get(focus, {}).get("family")
+    others = [a for a in meta.sort(list(algs - {focus}))
+              if meta.caps(a).get("online", True) and meta.info.get(a, {}).get("family") != fam]
     last = df[df["round"] == df.groupby(["algorithm", "alpha", "noise", "task_id", "seed"])
               ["round"].transform("max")]
-    stats = {}
-    for alg in ("tpp", "mmp-online"):
-        s = last[last["algorithm"] == alg].groupby(["noise", "seed"])[value].mean()
-        stats[alg] = s
-    for n in noises[1:]:
-        hurt = {}
-        for alg, s in stats.items():
-            base, noisy = s.loc[noises[0]], s.loc[n]
-            common = base.index.intersection(noisy.index)
-            d = noisy.loc[common] - base.loc[common]
-            hurt[alg] = (-d if higher_better else d).to_numpy()  # > 0: worse with noise
-        mt, ht = mean_ci(hurt["tpp"])
-        mm, hm = mean_ci(hurt["mmp-online"])
-        held = mt < mm
-        what = "final average regret" if value == "avg_regret" else value
-        out.append(Verdict(
-            f"TPP less hurt than MMP-online by feedback noise {n:g} (vs {noises[0]:g})",
-            bool(held),
-            f"{'yes' if held else 'no'}: {what} worsens by {fmt_ci(mt, ht, 3)} for TPP and "
-            f"{fmt_ci(mm, hm, 3)} for MMP-online (95% CI over seeds)",
-            {"tpp": mt, "mmp-online": mm, "noise": float(n)}))
+    stats = {alg: last[last["algorithm"] == alg].groupby(["noise", "seed"])[value].mean()
+             for alg in (focus, *others)}
+    what = "final average regret" if value == "avg_regret" else value
+    for other in others:
+        for n in noises[1:]:
+            hurt = {}
+            for alg in (focus, other):
+                s = stats[alg]
+                base, noisy = s.loc[noises[0]], s.loc[n]
+                common = base.index.intersection(noisy.index)
+                d = noisy.loc[common] - base.loc[common]
+                hurt[alg] = (-d if higher_better else d).to_numpy()  # > 0: worse with noise
+            mt, ht = mean_ci(hurt[focus])
+            mm, hm = mean_ci(hurt[other])
+            held = mt < mm
+            out.append(Verdict(
+                f"{meta.label(focus)} less hurt than {meta.label(other)} by feedback noise "
+                f"{n:g} (vs {noises[0]:g})",
+                bool(held),
+                f"{'yes' if held else 'no'}: {what} worsens by {fmt_ci(mt, ht, 3)} for "
+                f"{meta.label(focus)} and {fmt_ci(mm, hm, 3)} for {meta.label(other)} "
+                "(95% CI over seeds)",
+                {"focus": mt, "other": mm, "noise": float(n)}))
     return out
 
 
-def generalization_verdicts(df) -> list[Verdict]:
+def generalization_verdicts(df, meta: StudyLearners) -> list[Verdict]:
     out: list[Verdict] = []
     var = df[df["task_id"].str.contains("~", regex=False)]
     if var.empty:
         return out
     var = var.assign(kind=var["task_id"].str.partition("~")[2])
     first = var[var["round"] == 1]
-    for pre, un in (("tpp-pretrained", "tpp"), ("mmp-online-pretrained", "mmp-online")):
+    pairs = meta.pretrained_pairs(list(set(first["algorithm"])))
+    for pre, un in pairs:
         for kind in ("object", "env", "both"):
             sub = first[first["kind"] == kind]
             if not {pre, un} <= set(sub["algorithm"]):
                 continue
-            v = _compare(sub, pre, un, "ndcg3", f"nDCG@3 at round 1 on ~{kind}",
-                         claim=f"{ROW_LABELS[pre]} starts higher than untrained on ~{kind} "
+            v = _compare(sub, pre, un, "ndcg3", f"nDCG@3 at round 1 on ~{kind}", meta,
+                         claim=f"{meta.label(pre)} starts higher than untrained on ~{kind} "
                                "(nDCG@3 at round 1)")
             if v:
                 out.append(v)
-    tp = first[first["algorithm"] == "tpp-pretrained"]
+    if not pairs:
+        return out
+    # the focus learner's pre-trained version, else the first pre-trained learner
+    pre = next((p for p, u in pairs if u == meta.focus), pairs[0][0])
+    tp = first[first["algorithm"] == pre]
     kinds = set(tp["kind"])
     if {"object", "env", "both"} <= kinds:
         m = {k: mean_ci(per_seed(tp[tp["kind"] == k], "ndcg3").to_numpy()) for k in
@@ -367,7 +457,7 @@ def generalization_verdicts(df) -> list[Verdict]:
         out.append(Verdict(
             "Generalising to a new object and environment together is harder than to one",
             bool(held),
-            f"{'yes' if held else 'no'}: pre-trained TPP nDCG@3 at round 1 "
+            f"{'yes' if held else 'no'}: {meta.label(pre)} nDCG@3 at round 1 "
             + ", ".join(f"~{k} {fmt_ci(*m[k])}" for k in m),
             {k: v[0] for k, v in m.items()}))
     return out
@@ -414,18 +504,19 @@ def user_study_verdicts(cells) -> list[Verdict]:
         {"self": float(arr[:, 0].mean()), "cross": float(arr[:, 1].mean())})]
 
 
-def compute_verdicts(df, cells) -> list[Verdict]:
+def compute_verdicts(df, cells, meta: StudyLearners | None = None) -> list[Verdict]:
     """Every verdict the data of a run supports."""
+    meta = meta or StudyLearners.of({}, list(df["algorithm"].unique()))
     out: list[Verdict] = []
-    expert = df[df["user"] == "expert"]
-    plain = expert[~expert["task_id"].str.contains("~", regex=False)]
+    judged = df[df["bound"].isna()]  # a user judging trajectories (not a realisable one)
+    plain = judged[~judged["task_id"].str.contains("~", regex=False)]
     if not plain.empty and plain["persona"].nunique() <= 1:
-        out.extend(table1_verdicts(plain))
-        out.extend(slack_verdicts(plain, "ndcg1", higher_better=True))
-    out.extend(regret_verdicts(df))
-    out.extend(generalization_verdicts(df))
-    if not cells.empty:
-        out.extend(user_study_verdicts(cells[cells["user"] == "expert"]))
+        out.extend(table1_verdicts(plain, meta))
+        out.extend(slack_verdicts(plain, "ndcg1", meta, higher_better=True))
+    out.extend(regret_verdicts(df, meta))
+    out.extend(generalization_verdicts(df, meta))
+    if not cells.empty and not meta.realisable_user:
+        out.extend(user_study_verdicts(cells))
     return out
 
 
@@ -442,7 +533,10 @@ def _plt():
     return plt
 
 
-def plot_regret(df, path: Path) -> Path | None:
+_LINE_STYLES = ("-", "--", "-.", ":")
+
+
+def plot_regret(df, path: Path, meta: StudyLearners) -> Path | None:
     lin = df[df["bound"].notna()]
     if lin.empty:
         return None
@@ -451,7 +545,9 @@ def plot_regret(df, path: Path) -> Path | None:
     fig, axes = plt.subplots(1, len(noises), figsize=(5.2 * len(noises), 4.2), squeeze=False)
     alphas = sorted(lin["alpha"].unique())
     colors = plt.cm.viridis(np.linspace(0.0, 0.85, len(alphas)))
-    styles = {"tpp": "-", "mmp-online": "--"}
+    algs = meta.sort(list(lin["algorithm"].unique()))
+    styles = {a: _LINE_STYLES[min(i, len(_LINE_STYLES) - 1)] for i, a in enumerate(algs)}
+    bounded = set(meta.bounded(algs))
     for ax, noise in zip(axes[0], noises, strict=True):
         for alg, g in lin[lin["noise"] == noise].groupby("algorithm"):
             for color, alpha in zip(colors, alphas, strict=True):
@@ -460,9 +556,9 @@ def plot_regret(df, path: Path) -> Path | None:
                     continue
                 curve = sub.groupby("round")["avg_regret"].mean()
                 slope = loglog_slope(curve.index.to_numpy(), curve.to_numpy())
-                ax.plot(curve.index, curve.clip(lower=1e-6), styles.get(alg, ":"), color=color,
-                        label=f"{alg} α={alpha:g} (slope {slope:.2f})")
-                if alg == "tpp":
+                ax.plot(curve.index, curve.clip(lower=1e-6), styles[alg], color=color,
+                        label=f"{meta.label(alg)} α={alpha:g} (slope {slope:.2f})")
+                if alg in bounded:
                     b = sub.groupby("round")["bound"].mean()
                     ax.plot(b.index, b, ":", color=color, alpha=0.8, lw=1,
                             label=f"bound α={alpha:g}")
@@ -493,16 +589,16 @@ def _band(ax, g, value: str, label: str, **kw) -> None:
                         color=kw.get("color"))
 
 
-def plot_ndcg(df, path: Path) -> Path | None:
+def plot_ndcg(df, path: Path, meta: StudyLearners) -> Path | None:
     if df.empty:
         return None
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    algs = _order(list(df["algorithm"].unique()))
+    algs = meta.sort(list(df["algorithm"].unique()))
     colors = plt.cm.tab10(np.linspace(0, 1, 10))
     for ax, value in zip(axes, ("ndcg1", "ndcg3"), strict=True):
         for i, alg in enumerate(algs):
-            _band(ax, df[df["algorithm"] == alg], value, ROW_LABELS.get(alg, alg),
+            _band(ax, df[df["algorithm"] == alg], value, meta.label(alg),
                   color=colors[i % 10])
         ax.set_xlabel("round")
         ax.set_ylabel(value.replace("ndcg", "nDCG@"))
@@ -516,7 +612,7 @@ def plot_ndcg(df, path: Path) -> Path | None:
     return path
 
 
-def plot_generalization(df, path: Path) -> Path | None:
+def plot_generalization(df, path: Path, meta: StudyLearners) -> Path | None:
     var = df[df["task_id"].str.contains("~", regex=False)]
     if var.empty:
         return None
@@ -526,14 +622,19 @@ def plot_generalization(df, path: Path) -> Path | None:
               "env": "New environment, same object", "both": "New environment, different object"}
     kinds = [k for k in titles if k in set(var["kind"])]
     fig, axes = plt.subplots(1, len(kinds), figsize=(5 * len(kinds), 4), squeeze=False)
-    style = {"tpp-pretrained": ("red", "-"), "tpp": ("red", "--"),
-             "mmp-online-pretrained": ("blue", "-"), "mmp-online": ("blue", "--"),
-             "oracle-svm": ("black", "-"), "manual": ("magenta", "-")}
+    # one colour per learner, shared by its pre-trained version (solid) and itself (dashed)
+    palette = plt.cm.tab10(np.linspace(0, 1, 10))
+    algs = meta.sort(list(var["algorithm"].unique()))
+    base = {a: (meta.info.get(a, {}).get("untrained") or a) for a in algs}
+    roots = list(dict.fromkeys(base[a] for a in algs))
+    style = {a: (palette[roots.index(base[a]) % 10],
+                 "-" if meta.info.get(a, {}).get("pretrained") or base[a] == a and not any(
+                     base[b] == a and b != a for b in algs) else "--") for a in algs}
     for ax, kind in zip(axes[0], kinds, strict=True):
         sub = var[var["kind"] == kind]
-        for alg in _order(list(sub["algorithm"].unique())):
-            c, ls = style.get(alg, ("gray", ":"))
-            _band(ax, sub[sub["algorithm"] == alg], "ndcg3", ROW_LABELS.get(alg, alg),
+        for alg in meta.sort(list(sub["algorithm"].unique())):
+            c, ls = style[alg]
+            _band(ax, sub[sub["algorithm"] == alg], "ndcg3", meta.label(alg),
                   color=c, linestyle=ls)
         ax.set_title(titles[kind], fontsize=9)
         ax.set_xlabel("round")
@@ -605,7 +706,7 @@ def _t1_cell(v: tuple[float, float, float, float] | None) -> str:
 def build_report(run: str | Path) -> Report:
     """Write RUN/report.md, RUN/report.html, RUN/figures/*.png and RUN/verdicts.json."""
     from coactive.datasets.io import atomic_write_bytes, atomic_write_json
-    from coactive.reports.study import read_cells, read_rounds, read_study
+    from coactive.reports.study.tables import read_cells, read_rounds, read_study
 
     run = Path(run)
     study = read_study(run)
@@ -626,53 +727,61 @@ def build_report(run: str | Path) -> Report:
               f"{cfg.get('seeds')} seeds (base seed {cfg.get('seed')}); coactive "
               f"{study.get('coactive_version')}; dataset {study.get('dataset')}."),
     ]
-    verdicts = compute_verdicts(df, cells)
+    meta = StudyLearners.of(study, list(df["algorithm"].unique()))
+    verdicts = compute_verdicts(df, cells, meta)
     if verdicts:
         blocks.append(("h2", "Verdicts"))
         blocks.append(("list", [f"{'HELD' if v.held else 'NOT HELD'}: {v.claim}. {v.evidence}"
                                 for v in verdicts]))
     figures: list[Path] = []
 
-    expert = df[(df["user"] == "expert") & ~df["task_id"].str.contains("~", regex=False)]
-    if not expert.empty and expert["persona"].nunique() <= 1:
-        t1 = table1(expert)
-        header = ["Algorithm", *[name for _, name in ACTIVITY_COLUMNS], "Mean",
-                  *[f"paper: {name}" for _, name in ACTIVITY_COLUMNS], "paper: Mean"]
+    judged = df[df["bound"].isna() & ~df["task_id"].str.contains("~", regex=False)]
+    if not judged.empty and judged["persona"].nunique() <= 1:
+        t1 = table1(judged)
+        reference = paper_reference(str(cfg.get("study")))
+        header = ["Algorithm", *[name for _, name in ACTIVITY_COLUMNS], "Mean"]
+        if reference:
+            header += [*[f"paper: {name}" for _, name in ACTIVITY_COLUMNS], "paper: Mean"]
         rows = []
-        for alg in _order(list(t1)):
-            paper = PAPER_TABLE1.get(alg)
+        for alg in meta.sort(list(t1)):
             cols = [_t1_cell(t1[alg].get(a)) for a, _ in ACTIVITY_COLUMNS] + \
                    [_t1_cell(t1[alg].get("mean"))]
-            pcols = [f"{p[0]:.2f} ({p[1]:.2f})" for p in paper] if paper else ["-"] * 4
-            rows.append([ROW_LABELS.get(alg, alg), *cols, *pcols])
+            if reference:
+                paper = reference.get(alg)
+                cols += [f"{p[0]:.2f} ({p[1]:.2f})" for p in paper] if paper else ["-"] * 4
+            rows.append([meta.label(alg), *cols])
         blocks += [("h2", "Table 1 analogue: untrained, average nDCG@1 (nDCG@3) over the rounds"),
                    ("p", "Ours: mean over rounds and the column's tasks, then over seeds; the "
                          "mean column averages the three activity types. Beside it, the "
                          "paper's numbers (different simulator and expert: compare orderings, "
                          "not values)."),
                    ("table", (header, rows))]
-        ci_rows = [[ROW_LABELS.get(alg, alg),
+        ci_rows = [[meta.label(alg),
                     *[fmt_ci(*t1[alg][a][:2]) if a in t1[alg] else "-"
                       for a in [c for c, _ in ACTIVITY_COLUMNS] + ["mean"]]]
-                   for alg in _order(list(t1))]
+                   for alg in meta.sort(list(t1))]
         blocks += [("p", "nDCG@1 with 95% confidence intervals over seeds:"),
                    ("table", (["Algorithm", *[n for _, n in ACTIVITY_COLUMNS], "Mean"], ci_rows))]
-    p = plot_ndcg(df[~df["task_id"].str.contains("~", regex=False)], figdir / "ndcg_rounds.png")
+    p = plot_ndcg(df[~df["task_id"].str.contains("~", regex=False)], figdir / "ndcg_rounds.png",
+                  meta)
     if p:
         figures.append(p)
         blocks += [("h2", "nDCG per round"),
                    ("img", ("figures/ndcg_rounds.png",
                             "nDCG@1 and nDCG@3 per round, mean over tasks, 95% band over seeds"))]
-    p = plot_regret(df, figdir / "regret_loglog.png")
+    p = plot_regret(df, figdir / "regret_loglog.png", meta)
     if p:
         figures.append(p)
+        lines = ", ".join(f"{meta.label(a)} {ls!r}" for a, ls in zip(
+            meta.sort(list(df[df["bound"].notna()]["algorithm"].unique())), _LINE_STYLES,
+            strict=False))
         blocks += [("h2", "Average regret vs T (log-log)"),
-                   ("p", "Solid: TPP, dashed: MMP-online; dotted: the bound "
+                   ("p", f"Line styles: {lines}; dotted: the bound "
                          "(1/(alpha T)) sum xi_t + 2 R ||w*|| / (alpha sqrt T) from the measured "
                          "R, ||w*||, alpha and each cell's achieved slacks xi_t, averaged over "
                          "cells. Slopes are least-squares fits of log REG_T on log T."),
                    ("img", ("figures/regret_loglog.png", "Average regret vs T, with the bound"))]
-    p = plot_generalization(df, figdir / "generalization.png")
+    p = plot_generalization(df, figdir / "generalization.png", meta)
     if p:
         figures.append(p)
         blocks += [("h2", "Generalisation (paper Fig. 4)"),
@@ -694,13 +803,17 @@ def build_report(run: str | Path) -> Report:
     if "C" in cells and cells["C"].notna().any():
         cs = cells[cells["C"].notna()].groupby(["algorithm", "C"]).size()
         how = study.get("config", {}).get("mmp_c_selection", "cell")
-        blocks += [("h2", "MMP-online's C, chosen in hindsight"),
-                   ("p", "One C per setting, the grid value with the best result over all of "
-                         "the study's tasks and seeds (the paper's choice in hindsight)."
+        params = {a: ", ".join((meta.caps(a).get("hindsight") or {"C": []}).keys())
+                  for a, _ in cs.index}
+        blocks += [("h2", "Hyper-parameters chosen in hindsight"),
+                   ("p", "One value per learner and setting, the grid value with the best result "
+                         "over all of the study's tasks and seeds (the paper's choice of "
+                         "MMP-online's C in hindsight)."
                     if how == "study" else
-                    "The best C for each task and seed on its own (favours MMP-online more "
-                    "than the paper's single choice in hindsight)."),
-                   ("list", [f"{a}: C = {c:g} in {n} cells" for (a, c), n in cs.items()])]
+                    "The best value for each task and seed on its own (favours such a learner "
+                    "more than the paper's single choice in hindsight)."),
+                   ("list", [f"{meta.label(a)}: {params[a]} = {c:g} in {n} cells"
+                             for (a, c), n in cs.items()])]
     md, page = _render(blocks)
     atomic_write_bytes(run / "report.md", md.encode())
     atomic_write_bytes(run / "report.html", page.encode())
@@ -714,6 +827,6 @@ def read_verdicts(run: str | Path) -> list[Verdict]:
 
 
 __all__ = [
-    "PAPER_TABLE1", "Report", "Verdict", "build_report", "compute_verdicts", "loglog_slope",
+    "Report", "StudyLearners", "Verdict", "build_report", "compute_verdicts", "loglog_slope",
     "mean_ci", "read_verdicts", "table1", "user_study_table",
 ]

@@ -74,11 +74,11 @@ def _cells_per_second(dataset: Path, workers: int, n_seeds: int) -> tuple[float,
     included: that is what a study pays)."""
     from coactive.reports.study import load_config, run_study
 
-    cfg = load_config("table1", overrides={"seeds": n_seeds, "workers": workers, "record": False,
+    cfg = load_config("table1", overrides={"seeds": n_seeds,
                                             "algorithms": ("tpp", "tpp:robot-arm", "mmp-online",
                                                            "manual", "geometric")})
     with tempfile.TemporaryDirectory() as tmp:
-        res = run_study(cfg, dataset, Path(tmp) / "run")
+        res = run_study(cfg, dataset, Path(tmp) / "run", workers=workers, record=False)
     return res.cells_run / res.seconds, res.cells_run
 
 
@@ -107,9 +107,9 @@ def run():
         ))
         from coactive.reports.study import load_config, run_study
 
-        cfg = load_config("table1", overrides={"workers": 2, "record": False})
+        cfg = load_config("table1")
         t0 = time.perf_counter()
-        res = run_study(cfg, dataset, Path(tmp) / "table1")
+        res = run_study(cfg, dataset, Path(tmp) / "table1", workers=2, record=False)
         wall = time.perf_counter() - t0
         results.append(BenchResult(
             name=f"table1 preset, paper scale ({res.cells_run} cells)", value=wall, unit="s",

@@ -1,52 +1,34 @@
-"""Tiny datasets for the study, report and recording tests, built once per session.
-
-Synthetic candidates (see :func:`coactive.reports.benchmarks.bench_study.synthetic_dataset`): smooth
-joint-space motions of Baxter's arm, the item's poses from forward kinematics and the project's
-real features, written through the Dataset API, for three base tasks (one per activity type)
-and the three generalisation variants of one of them. The simulated expert's labels are added
-for the default persona, so the studies take their nDCG gains from the ``labels`` table.
-"""
+"""Study runs for the study, report and recording tests, on the session's tiny datasets
+(``tests/conftest.py``)."""
 
 from __future__ import annotations
 
 import pytest
 
-BASE = ("m01-cereal", "e01-eggs", "h01-knife")
-VARIANTS = ("m01-cereal~object", "m01-cereal~env", "m01-cereal~both")
-
-
-@pytest.fixture(scope="session")
-def tiny_dataset(tmp_path_factory):
-    from coactive.datasets import Dataset
-    from coactive.labeling.likert import label_dataset
-    from coactive.reports.benchmarks.bench_study import synthetic_dataset
-
-    out = synthetic_dataset(tmp_path_factory.mktemp("data") / "ds", BASE + VARIANTS, per_task=10,
-                            seed=7)
-    label_dataset(Dataset(out), "expert", persona="default", seed=0, noise=0.0)
-    return out
-
-
-@pytest.fixture(scope="session")
-def base_only_dataset(tmp_path_factory):
-    from coactive.reports.benchmarks.bench_study import synthetic_dataset
-
-    return synthetic_dataset(tmp_path_factory.mktemp("data") / "base", BASE[:2], per_task=6,
-                             seed=3)
-
+from tests.conftest import BASE, VARIANTS  # noqa: F401 (re-exported for the tests here)
 
 SMALL_TABLE1 = dict(
     algorithms=("geometric", "manual", "tpp:robot-arm", "tpp", "mmp-online"),
-    seeds=3, rounds=8, noises=(0.1,), workers=-1, mmp_c_grid=(0.1, 10.0),
+    seeds=3, rounds=8, noises=(0.1,), mmp_c_grid=(0.1, 10.0),
 )
 """The table1 preset, reduced: every kind of algorithm, three seeds, eight rounds."""
+
+RUN_KEYS = ("workers", "record", "batch_size", "ray_address")
+
+
+def run_preset(preset, over, dataset, run):
+    """``run_study`` of a preset with ``over``: study fields and run settings together
+    (``workers`` defaults to -1, in this process)."""
+    from coactive.reports.study import load_config, run_study
+
+    science = {k: v for k, v in over.items() if k not in RUN_KEYS}
+    settings = {"workers": -1, **{k: v for k, v in over.items() if k in RUN_KEYS}}
+    return run_study(load_config(preset, overrides=science), dataset, run, **settings)
 
 
 @pytest.fixture(scope="session")
 def table1_run(tiny_dataset, tmp_path_factory):
     """A reduced table1 study, run in-process, with its recording."""
-    from coactive.reports.study import load_config, run_study
-
     run = tmp_path_factory.mktemp("runs") / "table1"
-    run_study(load_config("table1", overrides=SMALL_TABLE1), tiny_dataset, run)
+    run_preset("table1", SMALL_TABLE1, tiny_dataset, run)
     return run

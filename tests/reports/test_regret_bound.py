@@ -9,6 +9,7 @@ import pytest
 
 from coactive.reports.report import build_report, loglog_slope
 from coactive.reports.study import load_config, read_cells, read_rounds, run_study
+from tests.reports.conftest import run_preset
 
 REDUCED = dict(algorithms=("tpp",), alphas=(0.25, 1.0), noises=(0.0, 0.2), rounds=120, seeds=3,
                workers=-1, record=False, seed=11)
@@ -17,7 +18,7 @@ REDUCED = dict(algorithms=("tpp",), alphas=(0.25, 1.0), noises=(0.0, 0.2), round
 @pytest.fixture(scope="module")
 def bound_run(tiny_dataset, tmp_path_factory):
     run = tmp_path_factory.mktemp("runs") / "bound"
-    run_study(load_config("regret-bound", overrides=REDUCED), tiny_dataset, run)
+    run_preset("regret-bound", REDUCED, tiny_dataset, run)
     return run
 
 
@@ -96,9 +97,8 @@ def test_tpp_beats_geometric_on_the_default_dataset(tmp_path):
                    per_task=80 if full else 20, seed=0, workers=2, progress=False)
     assert not rep.failed, rep.failed
     cfg = load_config("table1", overrides=dict(algorithms=("tpp", "geometric"),
-                                               seeds=10 if full else 3,
-                                               workers=2 if full else -1, record=False))
-    run_study(cfg, ds, tmp_path / "run")
+                                               seeds=10 if full else 3))
+    run_study(cfg, ds, tmp_path / "run", workers=2 if full else -1, record=False)
     df = read_rounds(tmp_path / "run")
     per_seed = df.groupby(["algorithm", "seed"])["ndcg1"].mean().unstack("algorithm")
     diff, half = mean_ci((per_seed["tpp"] - per_seed["geometric"]).to_numpy())

@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from coactive.learners.registry import specs
+from coactive.reports.presets import PAPER_TABLE1
 from coactive.reports.report import (
-    PAPER_TABLE1,
-    ROW_LABELS,
     Verdict,
     build_report,
     compute_verdicts,
@@ -20,6 +20,8 @@ from coactive.reports.report import (
     read_verdicts,
 )
 from coactive.reports.study import read_cells, read_rounds
+
+ROW_LABELS = {s.name: s.label for s in specs()}
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +71,7 @@ def test_verdicts_match_the_numbers(report, table1_run):
     assert on_disk == list(report.verdicts) and on_disk
     seen = 0
     for v in on_disk:
-        m = re.match(r"TPP \(all features\) above (.+) in mean nDCG@(\d)", v.claim)
+        m = re.match(r"TPP above (.+) in mean nDCG@(\d)", v.claim)
         if not m:
             continue
         other = {label: alg for alg, label in ROW_LABELS.items()}[m.group(1)]
@@ -94,7 +96,7 @@ def test_mmp_c_in_hindsight_is_reported(report, table1_run):
     cells = read_cells(table1_run)
     md = report.markdown.read_text()
     for c, n in cells[cells["algorithm"] == "mmp-online"].groupby("C").size().items():
-        assert f"mmp-online: C = {c:g} in {n} cells" in md
+        assert f"MMP-online: C = {c:g} in {n} cells" in md
 
 
 def test_loglog_slope_recovers_a_power_law():
@@ -151,7 +153,7 @@ def test_regret_verdicts_on_a_synthetic_table():
     (alpha_v,) = _by_claim(vs, "Final average regret grows as alpha shrinks")
     assert alpha_v.held
     (slack_v,) = _by_claim(vs, "TPP less hurt than MMP-online by feedback noise 0.2")
-    assert slack_v.held and slack_v.values["tpp"] < slack_v.values["mmp-online"]
+    assert slack_v.held and slack_v.values["focus"] < slack_v.values["other"]
     # and the other way round: a shallow slope and a violated bound are reported as such
     vs = compute_verdicts(_synthetic_regret_rounds(-0.3, violate=True), empty)
     assert not _by_claim(vs, "TPP's average regret below the bound")[0].held

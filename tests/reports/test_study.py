@@ -18,16 +18,15 @@ from coactive.reports.study import (
     read_rounds,
     read_study,
     read_trace,
-    run_study,
     study_tasks,
 )
-from tests.reports.conftest import BASE, SMALL_TABLE1
+from tests.reports.conftest import BASE, SMALL_TABLE1, run_preset
 
 
 def test_flags_win_over_file_which_wins_over_preset(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text('preset = "regret-bound"\nrounds = 50\nalphas = [0.5, 1.0]\n[study]\nseeds = 2\n')
-    cfg = load_config(None, f, {"rounds": 7, "workers": None})
+    cfg = load_config(None, f, {"rounds": 7, "seeds": None})
     assert cfg.study == "regret-bound" and cfg.user == "linear"  # from the preset
     assert cfg.alphas == (0.5, 1.0) and cfg.seeds == 2  # from the file
     assert cfg.rounds == 7  # the flag
@@ -84,8 +83,7 @@ def test_generalization_on_a_dataset_without_variants_says_how_to_build_one():
 
 def test_generalization_refuses_real_dataset_without_variants(base_only_dataset, tmp_path):
     with pytest.raises(DatasetError, match="coactive generate --tasks all"):
-        run_study(load_config("generalization", overrides={"workers": -1}), base_only_dataset,
-                  tmp_path / "run")
+        run_preset("generalization", {}, base_only_dataset, tmp_path / "run")
     assert not (tmp_path / "run" / "rounds").exists()  # stopped before any work
 
 
@@ -149,11 +147,10 @@ def _frame(run):
 def test_same_seeds_same_rows_and_other_seed_differs(tiny_dataset, tmp_path):
     over = dict(algorithms=("tpp", "manual"), seeds=2, rounds=6, noises=(0.3,), workers=-1,
                 record=False, tasks=("e01-eggs",))
-    cfg = load_config("table1", overrides=over)
-    run_study(cfg, tiny_dataset, tmp_path / "a")
-    run_study(cfg, tiny_dataset, tmp_path / "b")
+    run_preset("table1", over, tiny_dataset, tmp_path / "a")
+    run_preset("table1", over, tiny_dataset, tmp_path / "b")
     pd.testing.assert_frame_equal(_frame(tmp_path / "a"), _frame(tmp_path / "b"))
-    run_study(load_config("table1", overrides={**over, "seed": 99}), tiny_dataset, tmp_path / "c")
+    run_preset("table1", {**over, "seed": 99}, tiny_dataset, tmp_path / "c")
     a, c = _frame(tmp_path / "a"), _frame(tmp_path / "c")
     assert not set(a["seed"]) & set(c["seed"])
     assert not np.array_equal(a["ndcg3"].to_numpy(), c["ndcg3"].to_numpy()) or \
@@ -165,18 +162,17 @@ def test_resume_skips_done_cells_and_rebuilds_a_torn_batch(tiny_dataset, tmp_pat
 
     over = dict(algorithms=("tpp", "geometric"), seeds=2, rounds=5, noises=(0.2,), workers=-1,
                 record=False, batch_size=2)
-    cfg = load_config("table1", overrides=over)
     full = tmp_path / "full"
-    run_study(cfg, tiny_dataset, full)
+    run_preset("table1", over, tiny_dataset, full)
     run = tmp_path / "run"
-    first = run_study(cfg, tiny_dataset, run)
+    first = run_preset("table1", over, tiny_dataset, run)
     assert first.cells_run == first.cells_total == 12
-    again = run_study(cfg, tiny_dataset, run)
+    again = run_preset("table1", over, tiny_dataset, run)
     assert again.cells_run == 0
     # A batch that died after its rounds part but before its cells part is redone.
     victim = part_files(run / "cells")[0]
     victim.unlink()
-    third = run_study(cfg, tiny_dataset, run)
+    third = run_preset("table1", over, tiny_dataset, run)
     assert third.cells_run == 2
     pd.testing.assert_frame_equal(_frame(run), _frame(full))
     assert len(part_files(run / "rounds")) == len(part_files(run / "cells")) == 6
@@ -185,21 +181,19 @@ def test_resume_skips_done_cells_and_rebuilds_a_torn_batch(tiny_dataset, tmp_pat
 def test_a_run_with_another_config_is_refused(tiny_dataset, tmp_path):
     over = dict(algorithms=("geometric",), seeds=1, rounds=3, workers=-1, record=False,
                 tasks=("m01-cereal",))
-    run_study(load_config("table1", overrides=over), tiny_dataset, tmp_path / "r")
+    run_preset("table1", over, tiny_dataset, tmp_path / "r")
     with pytest.raises(ConfigError, match="different config"):
-        run_study(load_config("table1", overrides={**over, "rounds": 4}), tiny_dataset,
-                  tmp_path / "r")
+        run_preset("table1", {**over, "rounds": 4}, tiny_dataset, tmp_path / "r")
     # workers and recording are not part of what a cell computes
-    res = run_study(load_config("table1", overrides={**over, "batch_size": 3}), tiny_dataset,
-                    tmp_path / "r")
+    res = run_preset("table1", {**over, "batch_size": 3}, tiny_dataset, tmp_path / "r")
     assert res.cells_run == 0
 
 
 def test_generalization_pretrained_and_oracle(tiny_dataset, tmp_path):
-    cfg = load_config("generalization", overrides=dict(
-        seeds=2, rounds=4, workers=-1, record=False, tasks=("m01-cereal",),
-        algorithms=("tpp-pretrained", "tpp", "oracle-svm", "manual"), pretrain_rounds=3))
-    run_study(cfg, tiny_dataset, tmp_path / "g")
+    run_preset("generalization", dict(
+        seeds=2, rounds=4, record=False, tasks=("m01-cereal",),
+        algorithms=("tpp-pretrained", "tpp", "oracle-svm", "manual"), pretrain_rounds=3),
+        tiny_dataset, tmp_path / "g")
     df = read_rounds(tmp_path / "g")
     assert set(df["task_id"]) == set(
         f"m01-cereal~{k}" for k in ("object", "env", "both"))
@@ -226,10 +220,10 @@ def test_generalization_pretrained_and_oracle(tiny_dataset, tmp_path):
 
 
 def test_user_study_counts_and_cross_scores(tiny_dataset, tmp_path):
-    cfg = load_config("user-study", overrides=dict(
+    run_preset("user-study", dict(
         personas=("cautious", "efficient"), feedback="rerank", seeds=1, rounds=10,
-        workers=-1, record=False, satisfied_tol=0.05, max_tasks=2, noises=(0.0,)))
-    run_study(cfg, tiny_dataset, tmp_path / "u")
+        record=False, satisfied_tol=0.05, max_tasks=2, noises=(0.0,)), tiny_dataset,
+        tmp_path / "u")
     cells = read_cells(tmp_path / "u")
     assert set(cells["persona"]) == {"cautious", "efficient"}
     assert len(cells) == 2 * 2
@@ -260,10 +254,8 @@ def test_user_study_counts_and_cross_scores(tiny_dataset, tmp_path):
 def test_ray_gives_the_same_rows_as_in_process(tiny_dataset, tmp_path):
     over = dict(algorithms=("tpp", "mmp-online", "geometric"), seeds=2, rounds=5,
                 noises=(0.2,), record=False, mmp_c_grid=(1.0,))
-    run_study(load_config("table1", overrides={**over, "workers": -1}), tiny_dataset,
-              tmp_path / "local")
-    res = run_study(load_config("table1", overrides={**over, "workers": 2}), tiny_dataset,
-                    tmp_path / "ray")
+    run_preset("table1", {**over, "workers": -1}, tiny_dataset, tmp_path / "local")
+    res = run_preset("table1", {**over, "workers": 2}, tiny_dataset, tmp_path / "ray")
     assert res.cells_run == 18
     pd.testing.assert_frame_equal(_frame(tmp_path / "local"), _frame(tmp_path / "ray"))
 
@@ -314,9 +306,8 @@ def test_mmp_c_is_chosen_once_over_the_study(table1_run):
 
 
 def test_per_cell_hindsight_keeps_each_cells_best(tiny_dataset, tmp_path):
-    cfg = load_config("table1", overrides={**SMALL_TABLE1, "algorithms": ("mmp-online",),
-                                           "mmp_c_selection": "cell", "seeds": 2})
-    run_study(cfg, tiny_dataset, tmp_path / "pc")
+    run_preset("table1", {**SMALL_TABLE1, "algorithms": ("mmp-online",),
+                          "mmp_c_selection": "cell", "seeds": 2}, tiny_dataset, tmp_path / "pc")
     cells = read_cells(tmp_path / "pc")
     assert set(cells["C"]) <= set(SMALL_TABLE1["mmp_c_grid"])
     assert not (tmp_path / "pc" / "mmp-grid").exists()

@@ -1,0 +1,106 @@
+"""The grid of a study: which tasks it runs on, and its cells (one learner learning one task
+from one simulated user, for one alpha, noise level, persona and seed)."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from coactive.errors import DatasetError
+from coactive.labeling import registry as users
+from coactive.reports.study.config import StudyConfig
+
+
+@dataclass(frozen=True, order=True)
+class Cell:
+    """One independent run: an algorithm learning one task from one simulated user."""
+
+    algorithm: str
+    """Learner name (the ``algorithm`` column)."""
+    user: str
+    """Simulated user name (the ``user`` column)."""
+    persona: str | None
+    """The user's persona (None: a user without personas)."""
+    alpha: float
+    """Requested alpha."""
+    noise: float
+    """Feedback noise."""
+    feedback: str
+    """Feedback kind."""
+    task_id: str
+    """The task (a variant id in the generalisation study)."""
+    seed: int
+    """The cell's seed (the ``seed`` column)."""
+    c: float | None = None
+    """The value of the learner's hyper-parameter chosen in hindsight (MMP-online's C) when the
+    study chooses it over the whole study: each grid value is a cell of its own
+    (``RUN/mmp-grid``) and the chosen one's rows are copied into the study's tables. None
+    otherwise."""
+
+    @property
+    def key(self) -> str:
+        """A stable identifier (resume bookkeeping)."""
+        return "|".join(str(v) for v in dataclasses.astuple(self))
+
+
+def study_tasks(config: StudyConfig, dataset: Any) -> tuple[list[str], list[str]]:
+    """(test task ids, base task ids available for pre-training) of ``config`` on ``dataset``.
+
+    Raises :class:`DatasetError` naming what is missing (a variant study on a dataset built
+    without variants stops here, before any work).
+    """
+    have = list(dataset.task_ids())
+    base = [t for t in have if "~" not in t]
+    if config.tasks is not None:
+        missing = [t for t in config.tasks if t not in have]
+        if missing:
+            raise DatasetError(f"tasks {missing} are not in the dataset; it holds {have}")
+        chosen = ([t for t in config.tasks if "~" not in t] if config.variants
+                  else list(config.tasks))
+    else:
+        chosen = base
+    if config.variants:
+        if not dataset.has_variants():
+            raise DatasetError(
+                f"study {config.study!r} needs a dataset with the generalisation variants "
+                f"(~object, ~env, ~both) and this one has none; build one with "
+                f"`coactive generate --tasks all --out DIR` (all base tasks and their variants)"
+            )
+        test = [f"{t}~{k}" for t in chosen for k in config.variants]
+        missing = [t for t in test if t not in have]
+        if missing:
+            raise DatasetError(f"variants {missing[:6]} are not in the dataset; build it with "
+                               f"`coactive generate --tasks all --out DIR`")
+    else:
+        test = chosen
+    if config.max_tasks:
+        test = test[: config.max_tasks]
+    if not test:
+        raise DatasetError("the study selects no tasks from the dataset")
+    return test, base
+
+
+def cell_personas(config: StudyConfig) -> tuple[str | None, ...]:
+    """The personas the study's user is played with ((None,) for a user without personas)."""
+    return config.personas if users.spec(config.user).capabilities.personas else (None,)
+
+
+def build_grid(config: StudyConfig, task_ids: Sequence[str]) -> list[Cell]:
+    """Every cell of the study, in a fixed order (algorithm-major)."""
+    cells = []
+    for a, p, al, n, t, s in itertools.product(
+            config.algorithms, cell_personas(config), config.alphas, config.noises, task_ids,
+            config.seed_values()):
+        cs: tuple[float | None, ...] = (None,)
+        hind = config.hindsight(a)
+        if hind is not None and config.mmp_c_selection == "study":
+            cs = hind[1]
+        cells.extend(Cell(algorithm=a, user=config.user, persona=p, alpha=al, noise=n,
+                          feedback=config.feedback, task_id=t, seed=s, c=c) for c in cs)
+    return cells
+
+
+__all__ = ["Cell", "build_grid", "cell_personas", "study_tasks"]
