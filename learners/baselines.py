@@ -1,7 +1,7 @@
-"""The paper's two non-learning baselines: Manual (hand-coded preferences) and Geometric.
+"""The paper's two non-learning baselines: Manual (hand-coded preferences) and Geometric, the
+latter in two readings.
 
-Both judge the candidates' geometry (``CandidateSet.trajectories``), not phi, and neither
-learns: ``update`` validates the feedback and ignores it.
+None of them learns: ``update`` validates the feedback and ignores it.
 
 **Manual** holds only the rules a planner designer would write down before seeing any user
 (paper section 5.1; the paper notes that preferences such as "not heavy over fragile" are hard
@@ -21,9 +21,17 @@ natural unit scaled so that one unit of each is about equally bad:
 Time averages weigh each waypoint by its share of the duration (trapezoid rule), so a dense
 stretch of waypoints does not count more than a sparse one.
 
-**Geometric** is the planner with no preferences at all (the paper's BiRRT baseline): it
-prefers the shortest path in joint space, the sum of ||q_{k+1} - q_k|| over the waypoints, the
-length a configuration-space planner and its shortcutting minimise. Ties keep the planner order.
+**Geometric** is the planner with no preferences at all (the paper's BiRRT baseline). The
+paper does not say which of its plans that is, so there are two readings:
+
+- ``geometric`` prefers the shortest path in joint space, the sum of ||q_{k+1} - q_k|| over the
+  waypoints, the length a configuration-space planner and its shortcutting minimise (ties keep
+  the planner order);
+- ``geometric-planner`` (:class:`PlannerFirst`) takes the candidates in the order the planner
+  returned them, so its top choice is the first plan -- what a plain planner gives.
+
+Manual and ``geometric`` judge the candidates' geometry (``CandidateSet.trajectories``), not
+phi; ``geometric-planner`` needs neither.
 """
 
 from __future__ import annotations
@@ -154,4 +162,22 @@ class Geometric(Learner):
     # update: the base class's validate-and-ignore (it ignores preferences by design).
 
 
-__all__ = ["Geometric", "ManualPlanner", "joint_path_length", "person_distances", "tilt_angles"]
+class PlannerFirst(Learner):
+    """Preference-blind: the planner's own order, its first plan on top (a plain planner)."""
+
+    _base_name = "geometric-planner"
+    capabilities = LearnerCapabilities(online=False)
+
+    def __init__(self):
+        pass
+
+    def score(self, cs: CandidateSet) -> np.ndarray:
+        return -np.arange(cs.n, dtype=np.float64)
+
+    # update: the base class's validate-and-ignore (it ignores preferences by design).
+
+
+__all__ = [
+    "Geometric", "ManualPlanner", "PlannerFirst", "joint_path_length", "person_distances",
+    "tilt_angles",
+]

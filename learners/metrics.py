@@ -1,8 +1,10 @@
 """Evaluation metrics: nDCG@k over a task's ranked candidates, and regret.
 
-nDCG uses the Likert ratings (1-5) as linear gains and the discount 1/log2(rank + 1), the
-definition of :func:`sklearn.metrics.ndcg_score` (linear gains, unlike the 2^r - 1 of some IR
-texts), so the two agree:
+nDCG uses gains and the discount 1/log2(rank + 1). The gains come from the Likert ratings
+(1-5) by :func:`gain_values`: ``linear`` (the gain is the rating, scikit-learn's convention) or
+``exponential`` (2^r - 1, the definition in Manning, Raghavan and Schuetze's *Introduction to
+Information Retrieval* (2008), which the paper cites). With linear gains the functions below
+agree with :func:`sklearn.metrics.ndcg_score`:
 
 - :func:`ndcg_from_scores` takes scores, and like scikit-learn averages the gains of candidates
   whose scores tie across the positions they share (the expected DCG under random tie-breaking);
@@ -20,6 +22,19 @@ from __future__ import annotations
 import numpy as np
 
 from coactive.errors import ConfigError
+
+GAINS: tuple[str, ...] = ("linear", "exponential")
+"""How a rating r becomes an nDCG gain: r, or 2^r - 1."""
+
+
+def gain_values(ratings, gain: str = "linear") -> np.ndarray:
+    """The nDCG gains of ratings: ``linear`` r, ``exponential`` 2^r - 1 (module docstring)."""
+    r = np.asarray(ratings, dtype=np.float64)
+    if gain == "linear":
+        return r
+    if gain == "exponential":
+        return np.exp2(r) - 1.0
+    raise ConfigError(f"the nDCG gain must be one of {GAINS}, got {gain!r}")
 
 
 def _check_k(k: int, n: int) -> int:
@@ -109,4 +124,4 @@ def average_regret(regrets) -> np.ndarray:
     return np.cumsum(r) / np.arange(1, r.size + 1)
 
 
-__all__ = ["average_regret", "ndcg_at_k", "ndcg_from_scores", "regret"]
+__all__ = ["GAINS", "average_regret", "gain_values", "ndcg_at_k", "ndcg_from_scores", "regret"]

@@ -38,7 +38,7 @@ from typing import Any
 
 from coactive.errors import ConfigError, ContractError
 from coactive.learners.base import Learner, LearnerCapabilities
-from coactive.learners.baselines import Geometric, ManualPlanner
+from coactive.learners.baselines import Geometric, ManualPlanner, PlannerFirst
 from coactive.learners.mmp import MMPOnline
 from coactive.learners.oracle import OracleSVM
 from coactive.learners.tpp import TPP
@@ -266,8 +266,11 @@ def _register_built_ins() -> None:
     register("manual", ManualPlanner, label="Manual",
              description="hand-coded preferences (upright, sensible height, away from people)",
              **b)
-    register("geometric", Geometric, label="Geometric",
+    register("geometric", Geometric, label="Geometric (shortest path)",
              description="preference-blind: the shortest joint-space path", **b)
+    register("geometric-planner", PlannerFirst, label="Geometric (planner's first)",
+             description="preference-blind: the planner's own order, its first plan on top",
+             **b)
 
 
 _register_built_ins()

@@ -25,8 +25,9 @@ TPP_GROUPS: tuple[str, ...] = (
 )
 """TPP on one feature group each, in the paper's Table 1 row order."""
 
-TABLE1_ALGORITHMS: tuple[str, ...] = ("geometric", "manual", *TPP_GROUPS, "tpp", "mmp-online")
-"""The rows of the paper's Table 1, in its order."""
+TABLE1_ALGORITHMS: tuple[str, ...] = (
+    "geometric", "geometric-planner", "manual", *TPP_GROUPS, "tpp", "mmp-online")
+"""The rows of the paper's Table 1, in its order (its Geometric in both readings)."""
 
 USER_STUDY_PERSONAS: tuple[str, ...] = (
     "cautious", "efficient", "smooth", "safety-first", "upright")
@@ -43,6 +44,7 @@ PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
         "noises": (0.1,),
         "rounds": 20,
         "seeds": 10,
+        "ndcg_gain": "exponential",
     }),
     "generalization": MappingProxyType({
         "study": "generalization",
@@ -54,6 +56,8 @@ PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
         "rounds": 20,
         "seeds": 5,
         "variants": ("object", "env", "both"),
+        "pretrain_on": "paper",
+        "ndcg_gain": "exponential",
     }),
     "regret-bound": MappingProxyType({
         "study": "regret-bound",
@@ -72,6 +76,7 @@ PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
         "user": "expert",
         "personas": USER_STUDY_PERSONAS,
         "feedback": "rerank+zerog",
+        "noises": (0.1,),
         "rounds": 20,
         "seeds": 3,
         "max_tasks": 10,
@@ -84,6 +89,7 @@ PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
 
 PAPER_TABLE1: MappingProxyType[str, tuple[tuple[float, float], ...]] = MappingProxyType({
     "geometric": ((0.46, 0.48), (0.45, 0.39), (0.31, 0.30), (0.40, 0.39)),
+    "geometric-planner": ((0.46, 0.48), (0.45, 0.39), (0.31, 0.30), (0.40, 0.39)),
     "manual": ((0.61, 0.62), (0.77, 0.77), (0.33, 0.31), (0.57, 0.57)),
     "tpp:object-object": ((0.68, 0.68), (0.80, 0.79), (0.79, 0.73), (0.76, 0.74)),
     "tpp:robot-arm": ((0.82, 0.77), (0.78, 0.72), (0.80, 0.69), (0.80, 0.73)),
@@ -93,7 +99,8 @@ PAPER_TABLE1: MappingProxyType[str, tuple[tuple[float, float], ...]] = MappingPr
     "mmp-online": ((0.47, 0.50), (0.54, 0.56), (0.33, 0.30), (0.45, 0.46)),
 })
 """The paper's Table 1 (Jain et al. 2013): (nDCG@1, nDCG@3) per activity type (manipulation,
-environment, human centric) and the mean, per algorithm of the ``table1`` preset."""
+environment, human centric) and the mean, per algorithm of the ``table1`` preset (its one
+Geometric row beside both of our readings of it)."""
 
 PAPER_REFERENCES: MappingProxyType[str, MappingProxyType] = MappingProxyType({
     "table1": PAPER_TABLE1,

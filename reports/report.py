@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from coactive.learners.metrics import GAINS
 from coactive.reports.presets import paper_reference
 
 ACTIVITY_COLUMNS: tuple[tuple[str, str], ...] = (
@@ -697,6 +698,34 @@ def _render(blocks: list[tuple[str, Any]]) -> tuple[str, str]:
     return "\n\n".join(md) + "\n", page
 
 
+# (built from GAINS: "linear" is also a user's name, which the report must not branch on)
+GAIN_TEXT = dict(zip(GAINS, ("linear (the rating r, as scikit-learn)",
+                             "exponential (2^r - 1, as the paper's definition of nDCG)"),
+                     strict=True))
+
+PRETRAIN_TEXT = {
+    "others": "pre-trained learners train on the base tasks other than the test task's own",
+    "base": "pre-trained learners train on every base task",
+    "paper": "pre-trained learners train, where only the object (~object) or only the "
+             "environment (~env) changes, on every base task (the unchanged part seen in "
+             "training), and where both change (~both) on the base tasks other than the test "
+             "task's own: our reading of the paper's three settings",
+}
+
+
+def _training_text(cfg: dict[str, Any], meta: StudyLearners) -> str:
+    """What each setting trained on, when a learner trains before round 1."""
+    trains = [a for a in meta.order if meta.info.get(a, {}).get("pretrained")
+              or meta.caps(a).get("fit_on_ratings")]
+    if not trains:
+        return ""
+    how = PRETRAIN_TEXT.get(cfg.get("pretrain_on", "others"), str(cfg.get("pretrain_on")))
+    return (f"Training before round 1 ({', '.join(meta.label(a) for a in trains)}): {how}; "
+            f"{cfg.get('pretrain_rounds')} feedback rounds per training task for pre-trained "
+            "online learners, the user's ratings of the training tasks for learners fitted on "
+            "ratings.")
+
+
 def _t1_cell(v: tuple[float, float, float, float] | None) -> str:
     if v is None:
         return "-"
@@ -720,14 +749,19 @@ def build_report(run: str | Path) -> Report:
     keys = ["algorithm", "persona", "alpha", "noise", "task_id", "seed"]
     figdir.mkdir(exist_ok=True)
     cfg = study["config"]
+    meta = StudyLearners.of(study, list(df["algorithm"].unique()))
+    gain = cfg.get("ndcg_gain", "linear")
     blocks: list[tuple[str, Any]] = [
         ("h1", f"Study {cfg.get('study')}: report"),
         ("p", f"{df.groupby(keys, dropna=False).ngroups} "
-              f"cells, {len(df)} rounds; user {cfg.get('user')}, feedback {cfg.get('feedback')}, "
-              f"{cfg.get('seeds')} seeds (base seed {cfg.get('seed')}); coactive "
+              f"cells, {len(df)} rounds; user {meta.user.get('label') or cfg.get('user')}, "
+              f"feedback {cfg.get('feedback')}, {cfg.get('seeds')} seeds (base seed "
+              f"{cfg.get('seed')}); nDCG gains {GAIN_TEXT.get(gain, gain)}; coactive "
               f"{study.get('coactive_version')}; dataset {study.get('dataset')}."),
     ]
-    meta = StudyLearners.of(study, list(df["algorithm"].unique()))
+    training = _training_text(cfg, meta)
+    if training:
+        blocks.append(("p", training))
     verdicts = compute_verdicts(df, cells, meta)
     if verdicts:
         blocks.append(("h2", "Verdicts"))

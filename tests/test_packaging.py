@@ -15,6 +15,7 @@ configs) is inside the wheel.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -76,8 +77,12 @@ def test_the_editable_install_imports_beside_another_datasets(hf_datasets, tiny_
 @pytest.fixture(scope="module")
 def wheel_venv(tmp_path_factory) -> Path:
     dist = tmp_path_factory.mktemp("dist")
+    # built from a copy: setuptools writes build/ and *.egg-info into the tree it builds
+    src = tmp_path_factory.mktemp("src") / "coactive"
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(
+        ".venv", ".git", "build", "*.egg-info", "__pycache__", "demo-output", "data", "runs"))
     _run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
-          "-w", str(dist), str(REPO)], dict(os.environ), tmp_path_factory.mktemp("build"))
+          "-w", str(dist), str(src)], dict(os.environ), tmp_path_factory.mktemp("build"))
     (whl,) = dist.glob("coactive-*.whl")
     names = zipfile.ZipFile(whl).namelist()
     for data in ("coactive/labeling/service/static/index.html",

@@ -30,6 +30,7 @@ import numpy as np
 from coactive.errors import ConfigError
 from coactive.labeling import registry as users
 from coactive.learners import registry as learners
+from coactive.learners.metrics import GAINS
 from coactive.learners.mmp import C_GRID
 from coactive.reports.presets import preset
 from coactive.seeding import derive_seed
@@ -39,6 +40,14 @@ VARIANT_KINDS: tuple[str, ...] = ("object", "env", "both")
 DEFAULT_MMP_C_GRID: tuple[float, ...] = C_GRID
 """The grid C is chosen from in hindsight (one grid: MMP-online's :data:`C_GRID`)."""
 HINDSIGHT_SELECTIONS: tuple[str, ...] = ("study", "cell")
+PRETRAIN_ON: tuple[str, ...] = ("others", "base", "paper")
+
+
+def pretrain_mode(pretrain_on: str, task_id: str) -> str:
+    """``base`` or ``others`` for a test task (``paper`` decides by the variant kind)."""
+    if pretrain_on != "paper":
+        return pretrain_on
+    return "base" if task_id.partition("~")[2] in ("object", "env") else "others"
 
 
 def _floats(values: Iterable[Any], name: str) -> tuple[float, ...]:
@@ -96,12 +105,19 @@ class StudyConfig:
     """Run on these variants (``object``, ``env``, ``both``) of the tasks instead of the tasks
     themselves; pre-trained learners are fitted on base tasks (see ``pretrain_on``)."""
     pretrain_on: str = "others"
-    """``others``: the base tasks other than the test task's own base; ``base``: all base tasks."""
+    """What pre-trained learners train on: ``others``, the base tasks other than the test
+    task's own base; ``base``, all base tasks; ``paper``, our reading of the paper's
+    generalisation settings -- where only the object (``~object``) or only the environment
+    (``~env``) changes, the unchanged part was seen in training, so all base tasks; where both
+    change (``~both``), the other base tasks."""
     pretrain_rounds: int = 5
     """Feedback rounds per training task when pre-training an online learner."""
     subsample: int = 0
     """0: every round ranks the task's whole candidate set; k > 0: k candidates drawn afresh
     each round (a changing context for the regret study)."""
+    ndcg_gain: str = "linear"
+    """How ratings become nDCG gains: ``linear`` (the rating) or ``exponential`` (2^r - 1, the
+    definition the paper uses; :func:`coactive.learners.metrics.gain_values`)."""
     rerank_depth: int = 0
     """How many trajectories below the top a re-ranking user watches (0: the whole list); with
     ``rerank+zerog`` the user turns to zero-G when none of them is better."""
@@ -157,6 +173,8 @@ class StudyConfig:
                                   f"hindsight; a study chooses at most one per learner")
         if self.user not in users.names():
             raise ConfigError(f"unknown user {self.user!r}; known: {', '.join(users.names())}")
+        if self.ndcg_gain not in GAINS:
+            raise ConfigError(f"ndcg_gain must be one of {GAINS}, got {self.ndcg_gain!r}")
         if self.feedback not in FEEDBACKS:
             raise ConfigError(f"feedback must be one of {FEEDBACKS}, got {self.feedback!r}")
         if not self.alphas or any(not 0.0 < a <= 1.0 for a in self.alphas):
@@ -180,8 +198,9 @@ class StudyConfig:
         bad = [v for v in self.variants if v not in VARIANT_KINDS]
         if bad:
             raise ConfigError(f"unknown variants {bad}; known: {', '.join(VARIANT_KINDS)}")
-        if self.pretrain_on not in ("others", "base"):
-            raise ConfigError(f"pretrain_on must be 'others' or 'base', got {self.pretrain_on!r}")
+        if self.pretrain_on not in PRETRAIN_ON:
+            raise ConfigError(f"pretrain_on must be one of {PRETRAIN_ON}, got "
+                              f"{self.pretrain_on!r}")
         for name in ("slack", "satisfied_tol"):
             v = float(getattr(self, name))
             if not (v >= 0 and math.isfinite(v)):
@@ -312,6 +331,7 @@ def differing(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
 
 
 __all__ = [
-    "DEFAULT_MMP_C_GRID", "FEEDBACKS", "HINDSIGHT_SELECTIONS", "RUN_SETTINGS", "RunSettings",
+    "DEFAULT_MMP_C_GRID", "FEEDBACKS", "HINDSIGHT_SELECTIONS", "PRETRAIN_ON", "RUN_SETTINGS",
+    "RunSettings", "pretrain_mode",
     "StudyConfig", "VARIANT_KINDS", "config_fields", "differing", "load_config",
 ]

@@ -27,7 +27,7 @@ from coactive.labeling.likert import LikertLabeller
 from coactive.labeling.preferences import LinearUser
 from coactive.learners import registry as learners
 from coactive.learners.scaling import FeatureScaler
-from coactive.reports.study.config import StudyConfig
+from coactive.reports.study.config import StudyConfig, pretrain_mode
 from coactive.reports.study.grid import Cell, build_grid, cell_personas, study_tasks
 from coactive.seeding import derive_seed
 
@@ -185,7 +185,8 @@ def build_context(config: StudyConfig,
     train_ids: dict[str, tuple[str, ...]] = {}
     for t in test:
         own = t.split("~")[0]
-        ids = [b for b in base if config.pretrain_on == "base" or b != own]
+        mode = pretrain_mode(config.pretrain_on, t)
+        ids = [b for b in base if mode == "base" or b != own]
         train_ids[t] = tuple(ids) if needs_training else ()
     load = sorted(set(test) | {b for ids in train_ids.values() for b in ids})
     raw = {cs.task_id: cs for cs in ds.candidate_sets(load, with_trajectories=True)}

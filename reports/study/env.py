@@ -48,7 +48,7 @@ from coactive.datasets.candidates import CandidateSet
 from coactive.errors import ConfigError
 from coactive.labeling.bound import measured_R
 from coactive.labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser
-from coactive.learners.metrics import ndcg_at_k
+from coactive.learners.metrics import gain_values, ndcg_at_k
 from coactive.reports.study.context import StudyContext, build_context
 from coactive.reports.study.grid import Cell
 from coactive.seeding import derive_seed, np_random
@@ -163,10 +163,12 @@ class CoactiveEnv:
         self._ctx_rng, _ = np_random(derive_seed(seed, "context", key))
         self._task_rng, _ = np_random(derive_seed(seed, "tasks", key))
         self._scores: dict[str, np.ndarray] = {}
+        self._ratings: dict[str, np.ndarray] = {}
         self._gains: dict[str, np.ndarray] = {}
         for t in self.task_ids:
             self._scores[t] = np.asarray(self.preference.score(ctx.sets[t]), dtype=np.float64)
-            self._gains[t] = ctx.task_gains(cell, self.preference, t)
+            self._ratings[t] = ctx.task_gains(cell, self.preference, t)
+            self._gains[t] = gain_values(self._ratings[t], cfg.ndcg_gain)
         # R of the bound, on each context's features translated to their mean (labeling.bound)
         self._centers = {t: ctx.sets[t].phi.mean(axis=0) for t in self.task_ids}
         self.R_ = max(measured_R(ctx.sets[t].phi, self._centers[t]) for t in self.task_ids)
@@ -203,8 +205,13 @@ class CoactiveEnv:
         learner)."""
         return self._scores[task_id].copy()
 
+    def ratings(self, task_id: str) -> np.ndarray:
+        """(n,) the user's 1-5 ratings of a task's full candidate set."""
+        return self._ratings[task_id]
+
     def gains(self, task_id: str) -> np.ndarray:
-        """(n,) the user's 1-5 gains of a task's full candidate set."""
+        """(n,) the nDCG gains of a task's full candidate set (ratings through the study's
+        ``ndcg_gain``)."""
         return self._gains[task_id]
 
     def answer_training(self, cs: CandidateSet, ranking: np.ndarray) -> FeedbackEvent:

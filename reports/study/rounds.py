@@ -124,7 +124,7 @@ def play(cell: Cell, ctx: StudyContext, value: float | None) -> CellResult:
     final_rank = (stable_rank(static[cell.task_id]) if cell.task_id in static
                   else np.asarray(learner.rank(cs_full), dtype=np.int64))
     final_top = int(final_rank[0])
-    gains_full = env.gains(cell.task_id)
+    ratings_full = env.ratings(cell.task_id)
     counts = env.counts_
     summary = {
         "algorithm": cell.algorithm, "user": cell.user, "persona": cell.persona,
@@ -134,7 +134,7 @@ def play(cell: Cell, ctx: StudyContext, value: float | None) -> CellResult:
         "satisfied_round": env.satisfied_round_, "n_rerank": counts.get("rerank", 0),
         "n_zerog": counts.get("zerog", 0), "n_alpha": counts.get("alpha", 0),
         "final_top_id": cs_full.trajectory_ids[final_top],
-        "self_score": float(gains_full[final_top]),
+        "self_score": float(ratings_full[final_top]),
         "cross_scores": json.dumps({
             str(p): float(ctx.gains[(p, cell.task_id)][final_top])
             for p in ctx.persona_names if p != cell.persona and (p, cell.task_id) in ctx.gains

@@ -47,7 +47,7 @@ def test_an_env_loop_gives_the_study_rows(tiny_dataset, tmp_path, setting):
         env = coactive.env.make(tiny_dataset, tasks=[task], user=setting["user"],
                                 feedback=setting["feedback"], noise=setting["noise"],
                                 alpha=setting["alpha"], rounds=7, seed=seed,
-                                subsample=setting["subsample"])
+                                subsample=setting["subsample"], ndcg_gain=cfg.ndcg_gain)
         rows = _loop(env, make_learner("tpp"), seed)
         want = study[study["seed"] == seed].sort_values("round")
         top = trace[trace["seed"] == seed].sort_values("round")["top_trajectory_id"]

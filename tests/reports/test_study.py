@@ -136,8 +136,12 @@ def test_regret_and_ndcg_are_those_of_the_shown_trajectory(table1_run, tiny_data
     s = ExpertUser().score(cs)
     assert row["regret"] == pytest.approx(s.max() - s[0])
     labels = Dataset(tiny_dataset).read_labels().to_pandas().set_index("trajectory_id")["rating"]
-    gains = labels.loc[list(cs.trajectory_ids)].to_numpy(float)
+    ratings = labels.loc[list(cs.trajectory_ids)].to_numpy(float)
+    # the table1 preset uses the paper's exponential gains, 2^r - 1 (hand computation)
+    assert read_study(table1_run)["config"]["ndcg_gain"] == "exponential"
+    gains = 2.0 ** ratings - 1.0
     assert row["ndcg1"] == pytest.approx(gains[0] / gains.max())
+    assert row["ndcg1"] != pytest.approx(ratings[0] / ratings.max())  # not the linear one
 
 
 def _frame(run):
