@@ -166,8 +166,10 @@ def synthetic_candidate_set(task: Task, n: int, rng: np.random.Generator):
     The trajectories are geometric only (no arm reaching them; joint paths are random smooth
     curves within the limits): enough for the expert's judgement and the checkers."""
     from coactive.datasets.candidates import CandidateSet
-    from coactive.labeling.preferences import JOINT_LOWER, JOINT_UPPER
+    from coactive.simulation.rotations import axis_angle_quat
+    from coactive.simulation.world import world_for
 
+    arm = world_for(task).arm  # its joint limits
     n_wp = 30
     t = np.linspace(0.0, 1.0, n_wp)
     start = np.array(task.start.position)
@@ -184,15 +186,13 @@ def synthetic_candidate_set(task: Task, n: int, rng: np.random.Generator):
         pos[:, 2] += hump * bump + wiggle * np.sin(6 * np.pi * t) * bump
         ang = tilt * bump
         axis = np.array([1.0, 0.0, 0.0]) if rng.random() < 0.5 else np.array([0.0, 1.0, 0.0])
-        quat = np.concatenate(
-            [np.cos(ang / 2)[:, None], np.sin(ang / 2)[:, None] * axis[None]], axis=1
-        )
+        quat = axis_angle_quat(axis, ang)
         mid = rng.uniform(0.2, 0.8, size=7)
         amp = rng.uniform(0.0, 0.25, size=7)
         u = np.clip(
             mid[None] + amp[None] * np.sin(np.pi * t)[:, None] * rng.choice([-1, 1], 7), 0.0, 1.0
         )
-        q = JOINT_LOWER + u * (JOINT_UPPER - JOINT_LOWER)
+        q = arm.lower + u * (arm.upper - arm.lower)
         trajs.append(
             Trajectory(
                 trajectory_id=f"{task.task_id}/{i}",

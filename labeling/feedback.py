@@ -508,15 +508,14 @@ class ZeroGEditor(ZeroGEditorLike):
     def propose(self, task: Task, y: Trajectory, rng: np.random.Generator) -> list[Trajectory]:
         from coactive.errors import PlanningError, UnreachablePoseError
         from coactive.simulation.planner import (
-            default_arm,
             first_collision,
             plan_between,
             trajectory_from_waypoints,
         )
-        from coactive.simulation.robot import scene_for
+        from coactive.simulation.world import world_for
 
-        arm = default_arm(task)
-        scene = scene_for(task, arm)
+        world = world_for(task)
+        arm, scene = world.arm, world.scene
         n = y.n_waypoints
         if n < 5:
             return []

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -46,8 +45,12 @@ from coactive.errors import ConfigError
 from coactive.labeling.base import PreferenceModel
 from coactive.seeding import np_random
 from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.features import featurize
+from coactive.simulation.robot import BaxterArm
+from coactive.simulation.rotations import tilt as _tilt
 from coactive.simulation.tasks import Shape, Task
 from coactive.simulation.trajectory import Trajectory
+from coactive.simulation.world import world_for
 
 if TYPE_CHECKING:  # pragma: no cover
     from coactive.datasets.candidates import CandidateSet
@@ -101,13 +104,6 @@ ACTIVITY_WEIGHTS: dict[str, dict[str, float]] = {
     },
 }
 """How much each activity type cares about each term, before the persona's scaling."""
-
-# Baxter's arm joint limits (s0 s1 e0 e1 w0 w1 w2), from the URDF; the same for both arms.
-JOINT_LOWER = np.array(
-    [-1.70167993878, -2.147, -3.05417993878, -0.05, -3.059, -1.57079632679, -3.059]
-)
-JOINT_UPPER = np.array([1.70167993878, 1.047, 3.05417993878, 2.618, 3.059, 2.094, 3.059])
-
 
 @dataclass(frozen=True)
 class Persona:
@@ -199,13 +195,6 @@ def _footprint_radius(shape: Shape) -> float:
     return float(shape.size[0])
 
 
-def _tilt(quats: np.ndarray) -> np.ndarray:
-    """(N,) angle between the item's local z and world z, radians; quats (N, 4) wxyz."""
-    q = quats / np.linalg.norm(quats, axis=1, keepdims=True)
-    cos = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
-    return np.arccos(np.clip(cos, -1.0, 1.0))
-
-
 def _hinge(x: np.ndarray | float) -> np.ndarray:
     return np.maximum(x, 0.0)
 
@@ -259,8 +248,10 @@ def _time_weights(n: int, gamma: float) -> np.ndarray:
 class ExpertUser(PreferenceModel):
     """The simulated expert: geometry and attributes, judged directly, per activity type.
 
-    ``use_fk`` adds the elbow-height term from Baxter's forward kinematics (pinocchio, loaded
-    once per process); without it the arm term uses joint-limit proximity and wrist spin only.
+    The arm term reads the joint limits of Baxter's model (pinocchio, loaded once per process,
+    the task's :func:`~coactive.simulation.world.world_for` arm); ``use_fk`` adds the
+    elbow-height term from its forward kinematics, without which the arm term uses joint-limit
+    proximity and wrist spin only.
     ``cs.trajectories`` must be loaded: the expert looks at motion, not at features.
     """
 
@@ -308,17 +299,19 @@ class ExpertUser(PreferenceModel):
         if not 0.0 < gamma <= 1.0:
             raise ConfigError(f"gamma must be in (0, 1], got {gamma}")
         sc = _scene(task)
+        arm = world_for(task).arm
         out = np.empty((len(trajectories), len(TERMS)))
         for i, tr in enumerate(trajectories):
-            if tr.task_id != task.task_id:
+            if tr.task_id != task.task_id or tr.arm != task.arm:
                 raise ConfigError(
-                    f"trajectory {tr.trajectory_id} is for {tr.task_id}, not {task.task_id}"
+                    f"trajectory {tr.trajectory_id} is for {tr.task_id} with the {tr.arm} arm, "
+                    f"not {task.task_id} with the {task.arm} arm"
                 )
-            out[i] = self._costs_one(sc, tr, gamma)
+            out[i] = self._costs_one(sc, tr, gamma, arm)
         return out
 
     # The whole judgement of one trajectory.
-    def _costs_one(self, sc: _Scene, tr: Trajectory, gamma: float) -> np.ndarray:
+    def _costs_one(self, sc: _Scene, tr: Trajectory, gamma: float, arm: BaxterArm) -> np.ndarray:
         pr = self.persona
         p = tr.item_poses[:, :3]
         n = p.shape[0]
@@ -412,12 +405,12 @@ class ExpertUser(PreferenceModel):
         )
         # arm: joints near their limits, wrist spin, elbow below wrist
         q = tr.waypoints
-        u = (q - JOINT_LOWER) / (JOINT_UPPER - JOINT_LOWER)
+        u = (q - arm.lower) / (arm.upper - arm.lower)
         margin = np.minimum(u, 1.0 - u).min(axis=1)
         spin = float(np.sum(np.abs(np.diff(q[:, [4, 6]], axis=0))))
         c["arm"] = 2.0 * wmax(_hinge(0.06 - margin) / 0.06) + 0.5 * _hinge(spin - np.pi)
         if self.use_fk:
-            fr = _arm(tr.arm).fk(q)
+            fr = arm.fk(q)
             drop = _hinge(fr.wrist[:, 2] - fr.elbow[:, 2] + 0.03)
             c["arm"] += 3.0 * wmax(drop)
         # efficiency: detour relative to the straight line
@@ -428,13 +421,6 @@ class ExpertUser(PreferenceModel):
             + 0.1 * tr.duration / max(straight, 0.05) / 20.0
         )
         return np.array([c[t] for t in TERMS])
-
-
-@lru_cache(maxsize=2)
-def _arm(side: str):
-    from coactive.simulation.robot import BaxterArm
-
-    return BaxterArm(side)
 
 
 class LinearUser(PreferenceModel):
@@ -486,8 +472,6 @@ class LinearUser(PreferenceModel):
         if gamma != 1.0:
             raise ConfigError("the linear user scores whole trajectories only (no myopia)")
         if phi is None:
-            from coactive.simulation.features import featurize
-
             phi = featurize(task, list(trajectories)).phi
         phi = np.asarray(phi, dtype=np.float64)
         if phi.shape != (len(trajectories), PHI_DIM):

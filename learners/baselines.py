@@ -33,6 +33,7 @@ import numpy as np
 from coactive.datasets.candidates import CandidateSet
 from coactive.errors import ConfigError
 from coactive.learners.base import Learner
+from coactive.simulation import rotations
 from coactive.simulation.tasks import Person, Task
 from coactive.simulation.trajectory import Trajectory
 
@@ -56,13 +57,8 @@ def _time_weights(times: np.ndarray) -> np.ndarray:
 
 
 def tilt_angles(item_poses: np.ndarray) -> np.ndarray:
-    """(N,) angle in radians between the item's local z axis and world z, from (w,x,y,z) quats."""
-    q = item_poses[:, 3:7]
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    _, x, y, _ = q.T
-    # z component of R(q) e_z = 1 - 2 (x^2 + y^2)
-    cz = np.clip(1.0 - 2.0 * (x * x + y * y), -1.0, 1.0)
-    return np.arccos(cz)
+    """(N,) angle in radians between the item's local z axis and world z, from (N, 7) poses."""
+    return rotations.tilt(item_poses[:, 3:7])
 
 
 def person_distances(points: np.ndarray, person: Person) -> np.ndarray:

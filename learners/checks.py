@@ -27,6 +27,7 @@ from coactive.errors import ContractError
 from coactive.learners.base import Learner, learned_attributes
 from coactive.simulation.catalogue import catalogue
 from coactive.simulation.feature_layout import PHI_DIM
+from coactive.simulation.rotations import axis_angle_quat
 from coactive.simulation.trajectory import Trajectory
 
 
@@ -147,7 +148,7 @@ def check_learner(
 
 
 def _quat_about_x(angle: float) -> tuple[float, float, float, float]:
-    return (float(np.cos(angle / 2)), float(np.sin(angle / 2)), 0.0, 0.0)
+    return tuple(float(v) for v in axis_angle_quat((1.0, 0.0, 0.0), angle))
 
 
 def synthetic_candidate_sets(

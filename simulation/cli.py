@@ -1,8 +1,8 @@
 """``coactive tasks`` and ``coactive sample``: the checkout catalogue and candidate trajectories.
 
 Thin handlers: parse, call :mod:`coactive.simulation.catalogue` /
-:mod:`coactive.simulation.planner`, print. Pinocchio, coal and OMPL are imported inside the handlers
-so ``coactive --help`` stays fast. ``coactive render`` lives in
+:mod:`coactive.simulation.planner`, print. Pinocchio, coal and OMPL are imported when a handler
+first plans, so ``coactive --help`` stays fast. ``coactive render`` lives in
 :mod:`coactive.simulation.render_cli` and is registered from here.
 """
 
@@ -11,10 +11,20 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
+
+import numpy as np
+
+from coactive.errors import ConfigError
+from coactive.simulation import render_cli
+from coactive.simulation.catalogue import catalogue, get_task
+from coactive.simulation.planner import sample_candidates
+from coactive.simulation.rotations import tilt
+from coactive.simulation.world import world_for
 
 
 def register(subparsers) -> None:
-    """Add ``tasks`` and ``sample`` (and ``render`` when present) to the command line."""
+    """Add ``tasks``, ``sample`` and ``render`` to the command line."""
     p = subparsers.add_parser(
         "tasks",
         help="print the checkout task catalogue",
@@ -44,13 +54,7 @@ def register(subparsers) -> None:
     s.add_argument("--json", action="store_true", help="print JSON instead of a table")
     s.set_defaults(func=_sample)
 
-    try:
-        from coactive.simulation import render_cli
-    except ModuleNotFoundError as exc:  # the renderer's CLI is optional
-        if exc.name != "coactive.simulation.render_cli":
-            raise
-    else:
-        render_cli.register(subparsers)
+    render_cli.register(subparsers)
 
 
 def _attrs(attributes) -> str:
@@ -59,8 +63,6 @@ def _attrs(attributes) -> str:
 
 def task_rows(include_variants: bool) -> list[dict]:
     """The catalogue as plain records (what ``coactive tasks --json`` prints)."""
-    from coactive.simulation.catalogue import catalogue
-
     rows = []
     for t in catalogue(include_variants=include_variants):
         rows.append(
@@ -110,26 +112,17 @@ def _tasks(args: argparse.Namespace) -> int:
 
 
 def _sample(args: argparse.Namespace) -> int:
-    import time
-
-    import numpy as np
-
-    from coactive.errors import ConfigError
-    from coactive.simulation.catalogue import get_task
-    from coactive.simulation.planner import default_arm, sample_candidates
-    from coactive.simulation.robot import _quat_to_rot, scene_for
-
     if args.n < 1:
         raise ConfigError(f"-n must be at least 1, got {args.n}")
     task = get_task(args.task)
     t0 = time.perf_counter()
     trajs = sample_candidates(task, args.n, args.seed, time_limit=args.time_limit)
     elapsed = time.perf_counter() - t0
-    scene = scene_for(task, default_arm(task))
+    scene = world_for(task).scene
     rows = []
     for t in trajs:
         p = t.item_poses
-        tilt = np.degrees(np.arccos(np.clip(_quat_to_rot(p[:, 3:])[:, 2, 2], -1, 1)))
+        tilt_deg = np.degrees(tilt(p[:, 3:]))
         rows.append(
             {
                 "id": t.trajectory_id,
@@ -138,7 +131,7 @@ def _sample(args: argparse.Namespace) -> int:
                 "seed": t.seed,
                 "waypoints": t.n_waypoints,
                 "duration_s": round(t.duration, 2),
-                "max_tilt_deg": round(float(tilt.max()), 1),
+                "max_tilt_deg": round(float(tilt_deg.max()), 1),
                 "peak_height_m": round(float(p[:, 2].max() - task.counter.top_z), 3),
                 "min_person_m": (
                     round(float(scene.person_distance(p).min()), 3) if task.person else None

@@ -80,7 +80,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -94,13 +93,14 @@ from coactive.simulation.feature_layout import (
     PHI_DIM,
     PHI_O_DIM,
     ROBOT_ARM_DIM,
+    group_slice,
 )
+from coactive.simulation.robot import BaxterArm
+from coactive.simulation.rotations import z_axes
+from coactive.simulation.scene import CheckoutScene
 from coactive.simulation.tasks import ATTRIBUTES, Task, attribute_vector
 from coactive.simulation.trajectory import Trajectory
-
-if TYPE_CHECKING:  # pragma: no cover
-    from coactive.simulation.robot import BaxterArm
-    from coactive.simulation.scene import CheckoutScene
+from coactive.simulation.world import world_with
 
 N_SAMPLES = 48
 """Default number of uniform time samples per trajectory (three parts of 16)."""
@@ -173,10 +173,7 @@ def _part_psd(x: np.ndarray) -> np.ndarray:
 
 def item_vertical_axes(quaternions: np.ndarray) -> np.ndarray:
     """(..., 4) w,x,y,z -> (..., 3): the item's local z axis in the world (unit)."""
-    q = np.asarray(quaternions, dtype=np.float64)
-    q = q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), 1e-12)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+    return z_axes(quaternions)
 
 
 def cylindrical(points: np.ndarray, origin: np.ndarray, *, side: str = "left") -> np.ndarray:
@@ -445,8 +442,6 @@ class FeatureSet:
 
     def group(self, name: str) -> np.ndarray:
         """The columns of group ``name`` (or ``all``)."""
-        from coactive.simulation.feature_layout import group_slice
-
         return self.phi[:, group_slice(name)]
 
 
@@ -479,15 +474,9 @@ def featurize(
                 f"trajectory {tr.trajectory_id} uses the {tr.arm} arm; "
                 f"task {task.task_id} uses {task.arm}"
             )
-    if arm is None:
-        # the per-process shared arm, so that the planner's cached scene is reused
-        from coactive.simulation.planner import default_arm
-
-        arm = default_arm(task)
-    if scene is None:
-        from coactive.simulation.robot import scene_for
-
-        scene = scene_for(task, arm)
+    # by default the task's shared world: the scene the planner checked, built once
+    world = world_with(task, arm, scene)
+    arm, scene = world.arm, world.scene
     b = len(trajectories)
     q, poses = resample(trajectories, n_samples)
     flat = poses.reshape(b * n_samples, 7)

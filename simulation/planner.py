@@ -24,18 +24,19 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 
 from coactive.errors import ConfigError, PlanningError, UnreachablePoseError
 from coactive.seeding import derive_seed, np_random
-from coactive.simulation.robot import BaxterArm, pose_to_array, scene_for
+from coactive.simulation.joint_planner import PLANNERS
+from coactive.simulation.robot import BaxterArm
+from coactive.simulation.rotations import axis_angle_quat, pose_to_array
 from coactive.simulation.scene import CheckoutScene
 from coactive.simulation.tasks import Task
 from coactive.simulation.trajectory import Trajectory
+from coactive.simulation.world import World, world_for, world_with
 
-PLANNERS = ("RRTConnect", "RRT")
 ROUTES = ("over", "near", "far")
 MAX_ATTEMPTS = 8
 """Attempts per candidate (each with a fresh child seed) before :class:`PlanningError`."""
@@ -48,23 +49,9 @@ NEAR_X, FAR_X, MAX_Z = 0.42, 0.80, 0.32
 centre height): the band where Baxter's arm reaches the item upright (see the catalogue)."""
 
 
-@lru_cache(maxsize=2)
-def _arm(side: str) -> BaxterArm:
-    return BaxterArm(side)
-
-
 def default_arm(task: Task) -> BaxterArm:
-    """The per-process shared :class:`BaxterArm` for the task's side."""
-    return _arm(task.arm)
-
-
-def _ompl():
-    from ompl import base as ob
-    from ompl import geometric as og
-    from ompl import util as ou
-
-    ou.setLogLevel(ou.LOG_NONE)
-    return ob, og, ou
+    """The arm of the task's shared :class:`~coactive.simulation.world.World`."""
+    return world_for(task).arm
 
 
 # ---------------------------------------------------------------------------- families
@@ -150,12 +137,6 @@ def _plateau(u: np.ndarray, ramp: float = 0.25) -> np.ndarray:
     return smooth(u / ramp) * smooth((1 - u) / ramp)
 
 
-def _axis_angle_quat(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """(N,4) w,x,y,z for rotations of ``angle`` (N,) about unit ``axis`` (3,)."""
-    half = angle / 2
-    return np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * axis[None, :]], axis=1)
-
-
 def key_poses(task: Task, fam: Family, rng: np.random.Generator) -> np.ndarray:
     """(K, 7) item poses strictly between start and goal that realise ``fam``."""
     s = np.asarray(task.start.position)
@@ -197,116 +178,11 @@ def key_poses(task: Task, fam: Family, rng: np.random.Generator) -> np.ndarray:
         z = z + fam.wiggle_amp * 0.5 * (1 - np.cos(2 * np.pi * fam.wiggle_bumps * u)) * pl
     pos = np.stack([line[:, 0] + x_off, line[:, 1], np.maximum(z, line[:, 2])], axis=1)
     axis = np.array([np.cos(fam.tilt_axis), np.sin(fam.tilt_axis), 0.0])
-    quat = _axis_angle_quat(axis, np.deg2rad(fam.tilt_deg) * _plateau(u, 0.35))
+    quat = axis_angle_quat(axis, np.deg2rad(fam.tilt_deg) * _plateau(u, 0.35))
     return np.concatenate([pos, quat], axis=1)
 
 
 # ---------------------------------------------------------------------------- OMPL
-class _JointPlanner:
-    """OMPL set-up for one scene: the arm's joint box and the scene's collision check."""
-
-    def __init__(self, scene: CheckoutScene) -> None:
-        ob, og, _ = _ompl()
-        self.scene = scene
-        arm = scene.arm
-        self.space = ob.RealVectorStateSpace(7)
-        bounds = ob.RealVectorBounds(7)
-        for j in range(7):
-            bounds.setLow(j, float(arm.lower[j]))
-            bounds.setHigh(j, float(arm.upper[j]))
-        self.space.setBounds(bounds)
-        self.ss = og.SimpleSetup(self.space)
-        in_collision = scene.in_collision
-        buf = np.empty(7)
-
-        def valid(state) -> bool:
-            # kept minimal: this runs thousands of times per plan
-            for j in range(7):
-                buf[j] = state[j]
-            return not in_collision(buf)
-
-        self._valid = valid
-        self.ss.setStateValidityChecker(valid)
-        si = self.ss.getSpaceInformation()
-        si.setStateValidityCheckingResolution(0.02 / self.space.getMaximumExtent())
-        si.setup()  # computes the motion-check step from the resolution
-        self.si = si
-
-    def plan(
-        self,
-        qa: np.ndarray,
-        qb: np.ndarray,
-        seed: int,
-        time_limit: float,
-        planner: str,
-        shortcut_steps: int = 20,
-        max_checks: int = 3000,
-    ) -> np.ndarray:
-        ob, og, ou = _ompl()
-        if planner not in PLANNERS:
-            raise ConfigError(f"planner must be one of {PLANNERS}, got {planner!r}")
-        if time_limit <= 0:
-            raise PlanningError(f"task {self.scene.task.task_id}: planning time budget used up")
-        ou.RNG.setSeed(int(seed % (2**31 - 1)) + 1)
-        a, b = self.space.allocState(), self.space.allocState()
-        for j in range(7):
-            a[j] = float(qa[j])
-            b[j] = float(qb[j])
-        # the straight joint-space motion, checked by OMPL's own motion validator, is what
-        # RRTConnect would return after a few wasted random extensions: try it first
-        if self.si.checkMotion(a, b):
-            return np.stack([np.asarray(qa, dtype=np.float64), np.asarray(qb, dtype=np.float64)])
-        self.ss.clear()
-        self.ss.setStartAndGoalStates(a, b)
-        p = og.RRTConnect(self.si) if planner == "RRTConnect" else og.RRT(self.si)
-        p.setRange(0.3)
-        if planner == "RRT":
-            p.setGoalBias(0.2)
-        self.ss.setPlanner(p)
-        # Stop on a validity-check budget, not only on the clock: what a search finds within
-        # a number of checks does not depend on how loaded the machine is, so results stay
-        # reproducible; the clock is the caller's hard limit on top.
-        scene = self.scene
-        budget = scene.n_checks + max_checks
-        deadline = time.perf_counter() + time_limit
-        ptc = ob.PlannerTerminationCondition(
-            lambda: scene.n_checks >= budget or time.perf_counter() >= deadline
-        )
-        status = self.ss.solve(ptc)
-        if not self.ss.haveExactSolutionPath():
-            why = (
-                f"its time budget of {time_limit:.3g} s"
-                if time.perf_counter() >= deadline
-                else f"{max_checks} validity checks"
-            )
-            raise PlanningError(
-                f"task {scene.task.task_id}: {planner} found no path between two arm "
-                f"configurations within {why} (status: {status})"
-            )
-        path = self.ss.getSolutionPath()
-        if path.getStateCount() > 2:
-            simp = og.PathSimplifier(self.si)
-            simp.reduceVertices(path, shortcut_steps, shortcut_steps)
-            simp.partialShortcutPath(path, shortcut_steps, shortcut_steps)
-        out = np.array(
-            [[path.getState(i)[j] for j in range(7)] for i in range(path.getStateCount())]
-        )
-        return out
-
-
-_PLANNERS: dict[int, _JointPlanner] = {}
-
-
-def _joint_planner(scene: CheckoutScene) -> _JointPlanner:
-    jp = _PLANNERS.get(id(scene))
-    if jp is None or jp.scene is not scene:
-        if len(_PLANNERS) > 64:
-            _PLANNERS.clear()
-        jp = _JointPlanner(scene)
-        _PLANNERS[id(scene)] = jp
-    return jp
-
-
 def plan_between(
     task: Task,
     q_start: np.ndarray,
@@ -320,9 +196,10 @@ def plan_between(
 ) -> np.ndarray:
     """A collision-free joint path (K, 7) from ``q_start`` to ``q_goal`` (its vertices, ends
     included) planned with OMPL. Raises :class:`PlanningError` when either end is in collision
-    or nothing is found within ``time_limit`` seconds."""
-    arm = arm if arm is not None else default_arm(task)
-    scene = scene if scene is not None else scene_for(task, arm)
+    or nothing is found within ``time_limit`` seconds. ``arm`` and ``scene`` default to the
+    task's shared :class:`~coactive.simulation.world.World`."""
+    world = world_with(task, arm, scene)
+    arm, scene = world.arm, world.scene
     qa = np.asarray(q_start, dtype=np.float64)
     qb = np.asarray(q_goal, dtype=np.float64)
     if qa.shape != (7,) or qb.shape != (7,):
@@ -337,7 +214,7 @@ def plan_between(
                 f"task {task.task_id}: the {name} configuration is in collision: "
                 f"{scene.colliding_pairs(q)}"
             )
-    return _joint_planner(scene).plan(qa, qb, rng_seed, time_limit, planner)
+    return world.planner.plan(qa, qb, rng_seed, time_limit, planner)
 
 
 def first_collision(scene: CheckoutScene, q: np.ndarray, step: float = CHECK_STEP) -> int | None:
@@ -403,7 +280,7 @@ def trajectory_from_waypoints(
     meta: dict | None = None,
 ) -> Trajectory:
     """A :class:`Trajectory` whose item poses come from forward kinematics of ``q``."""
-    arm = arm if arm is not None else default_arm(task)
+    arm = arm if arm is not None else world_for(task).arm
     q = np.asarray(q, dtype=np.float64)
     return Trajectory(
         trajectory_id=trajectory_id or f"{task.task_id}/custom",
@@ -420,34 +297,12 @@ def trajectory_from_waypoints(
 
 
 # ---------------------------------------------------------------------------- endpoints
-_ENDPOINTS: dict[tuple[Task, int], tuple[np.ndarray, np.ndarray]] = {}
-
-
 def endpoint_configs(task: Task, arm: BaxterArm | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Natural, collision-free joint configurations holding the item at the task's start and
     goal (the same for every candidate: the goal is reached by continuation from the start,
-    so both lie on one IK branch). Raises :class:`UnreachablePoseError`."""
-    arm = arm if arm is not None else default_arm(task)
-    key = (task, id(arm))
-    hit = _ENDPOINTS.get(key)
-    if hit is not None:
-        return hit[0].copy(), hit[1].copy()
-    scene = scene_for(task, arm)
-    rng, _ = np_random(derive_seed(0, "endpoints", task.task_id))
-    q_start = arm.ik(task.start, task, rng, scene=scene)
-    s, g = pose_to_array(task.start), pose_to_array(task.goal)
-    q = q_start
-    # continuation: walk the item 10 cm above the counter towards the goal
-    for a in np.linspace(0, 1, 6)[1:-1]:
-        p = s + (g - s) * a
-        p[2] = max(s[2], g[2]) + 0.10
-        try:
-            q = arm.ik(p, task, rng, seeds=[q], scene=scene, restarts=0)
-        except UnreachablePoseError:
-            continue
-    q_goal = arm.ik(task.goal, task, rng, seeds=[q], scene=scene)
-    _ENDPOINTS[key] = (q_start, q_goal)
-    return q_start.copy(), q_goal.copy()
+    so both lie on one IK branch): :meth:`World.endpoints
+    <coactive.simulation.world.World.endpoints>`. Raises :class:`UnreachablePoseError`."""
+    return world_with(task, arm).endpoints()
 
 
 # ---------------------------------------------------------------------------- sampling
@@ -473,13 +328,13 @@ def _blend_pose(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
 
 def _sample_one(
     task: Task,
-    arm: BaxterArm,
-    scene: CheckoutScene,
+    world: World,
     q_start: np.ndarray,
     q_goal: np.ndarray,
     seed: int,
     time_limit: float,
 ) -> tuple[np.ndarray, np.ndarray, Family, dict]:
+    arm, scene = world.arm, world.scene
     t0 = time.perf_counter()
     checks0 = scene.n_checks
     rng, _ = np_random(seed)
@@ -530,7 +385,7 @@ def _sample_one(
         # a segment that needs more than SEGMENT_CHECKS usually joins two IK branches that no
         # short motion connects: redrawing the candidate is cheaper than searching on
         left = time_limit - (time.perf_counter() - t0)
-        seg = _joint_planner(scene).plan(
+        seg = world.planner.plan(
             chain[k],
             chain[k + 1],
             derive_seed(seed, "segment", k),
@@ -580,11 +435,9 @@ def sample_candidates(
         raise ConfigError(f"n must be >= 0, got {n}")
     if time_limit <= 0:
         raise ConfigError(f"time_limit must be positive seconds, got {time_limit}")
-    arm = arm if arm is not None else default_arm(task)
-    if arm.side != task.arm:
-        raise ConfigError(f"task {task.task_id} uses the {task.arm} arm, got a {arm.side} arm")
-    scene = scene_for(task, arm)
-    q_start, q_goal = endpoint_configs(task, arm)
+    world = world_with(task, arm)
+    arm = world.arm
+    q_start, q_goal = world.endpoints()
     out: list[Trajectory] = []
     for i in range(n):
         errors: list[str] = []
@@ -595,9 +448,7 @@ def sample_candidates(
                 else derive_seed(seed, task.task_id, i, "retry", attempt)
             )
             try:
-                wq, times, fam, meta = _sample_one(
-                    task, arm, scene, q_start, q_goal, child, time_limit
-                )
+                wq, times, fam, meta = _sample_one(task, world, q_start, q_goal, child, time_limit)
             except (PlanningError, UnreachablePoseError) as exc:
                 errors.append(str(exc))
                 continue

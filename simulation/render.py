@@ -45,6 +45,7 @@ import numpy as np
 from coactive.errors import ConfigError, RenderingUnavailableError
 from coactive.simulation.meshes import DecimationSpec, visual_urdf
 from coactive.simulation.robot import rest_pose
+from coactive.simulation.rotations import as_rotation, rotation_to_quat
 from coactive.simulation.scene import world_primitives
 from coactive.simulation.tasks import Pose, Shape, Task
 from coactive.simulation.trajectory import ARM_JOINTS, Trajectory
@@ -150,7 +151,7 @@ def frame_times(duration: float, fps: int) -> np.ndarray:
 def interpolate(trajectory: Trajectory, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The arm configuration (F, 7) and item pose (F, 7) at ``times``: joints linearly, item
     positions linearly and item orientations by spherical interpolation between waypoints."""
-    from scipy.spatial.transform import Rotation, Slerp
+    from scipy.spatial.transform import Slerp
 
     t = np.clip(np.asarray(times, dtype=float), 0.0, trajectory.duration)
     q = np.stack(
@@ -159,10 +160,8 @@ def interpolate(trajectory: Trajectory, times: np.ndarray) -> tuple[np.ndarray, 
     pos = np.stack(
         [np.interp(t, trajectory.times, trajectory.item_poses[:, j]) for j in range(3)], axis=1
     )
-    wxyz = trajectory.item_poses[:, 3:]
-    rot = Slerp(trajectory.times, Rotation.from_quat(wxyz[:, [1, 2, 3, 0]]))(t)
-    xyzw = rot.as_quat()
-    return q, np.concatenate([pos, xyzw[:, [3, 0, 1, 2]]], axis=1)
+    rot = Slerp(trajectory.times, as_rotation(trajectory.item_poses[:, 3:]))(t)
+    return q, np.concatenate([pos, rotation_to_quat(rot)], axis=1)
 
 
 # z-axis-aligned task shapes -> SAPIEN's x-axis-aligned cylinders and capsules.

@@ -1,13 +1,18 @@
 """``coactive render``: sample candidate trajectories for a task and render them to videos.
 
-Registered by :mod:`coactive.simulation.cli`; SAPIEN, OMPL and PyAV are imported inside the handler
-so ``coactive --help`` stays fast.
+Registered by :mod:`coactive.simulation.cli`; SAPIEN, OMPL and PyAV are imported when the handler
+runs, so ``coactive --help`` stays fast.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from coactive.errors import ConfigError
+from coactive.simulation.catalogue import get_task
+from coactive.simulation.planner import sample_candidates
+from coactive.simulation.render import CODECS, CheckoutRenderer
 
 
 def register(subparsers) -> None:
@@ -35,11 +40,6 @@ def register(subparsers) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from coactive.errors import ConfigError
-    from coactive.simulation.catalogue import get_task
-    from coactive.simulation.planner import sample_candidates
-    from coactive.simulation.render import CODECS, CheckoutRenderer
-
     if args.n < 1:
         raise ConfigError(f"-n must be >= 1, got {args.n}")
     if args.fps < 1:

@@ -8,6 +8,9 @@ which the renderer uses as well so that both worlds agree.
 The grasp is rigid: the item hangs from the gripper with its top at the fingertips (the
 ``<side>_gripper`` frame), upright when the gripper points straight down. An item quaternion of
 identity means upright (item local z == world z).
+
+The arm knows nothing of the world it moves in: :meth:`BaxterArm.ik` is given the collision
+scene to check against (:class:`coactive.simulation.world.World` holds a task's arm and scene).
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from coactive.errors import ConfigError, UnreachablePoseError
+from coactive.simulation.assets import baxter_urdf, share_dir
+from coactive.simulation.rotations import matrix_to_quat, pose_to_array, quat_to_matrix
 from coactive.simulation.tasks import Pose, Task
 from coactive.simulation.trajectory import ARM_JOINTS
 
@@ -106,8 +111,6 @@ def _load(side: str) -> _Loaded:
     """Load and reduce the URDF once per process and arm (1-2 s)."""
     import pinocchio as pin
 
-    from coactive.simulation.assets import baxter_urdf, share_dir
-
     # collision geometry only: the visual DAE meshes would take 40x longer to load (1.7 s
     # against 0.04 s here), and every Ray worker pays the load once
     full, coll = pin.buildModelsFromUrdf(
@@ -135,40 +138,6 @@ def _load(side: str) -> _Loaded:
         "gripper": model.getFrameId(f"{side}_gripper"),
     }
     return _Loaded(model, coll_red, frames)
-
-
-def _quat_to_rot(q: np.ndarray) -> np.ndarray:
-    """(..., 4) w,x,y,z -> (..., 3, 3)."""
-    q = np.asarray(q, dtype=np.float64)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )
-
-
-def _rot_to_quat(r: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) -> (..., 4) w,x,y,z with w >= 0 (scipy's robust conversion)."""
-    from scipy.spatial.transform import Rotation
-
-    flat = r.reshape(-1, 3, 3)
-    xyzw = Rotation.from_matrix(flat).as_quat()
-    wxyz = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
-    wxyz *= np.where(wxyz[:, :1] < 0, -1.0, 1.0)
-    return wxyz.reshape(*r.shape[:-2], 4)
-
-
-def pose_to_array(pose: Pose | Sequence[float] | np.ndarray) -> np.ndarray:
-    """A :class:`Pose` or a (7,) x,y,z,qw,qx,qy,qz array as a float (7,) array."""
-    arr = np.asarray(pose.as_array() if isinstance(pose, Pose) else pose, dtype=np.float64)
-    if arr.shape != (7,):
-        raise ConfigError(f"a pose must be (7,) x,y,z,qw,qx,qy,qz, got shape {arr.shape}")
-    return arr
 
 
 # Item frame -> gripper frame rotation: the item's z is the gripper's -z (gripper points down
@@ -241,14 +210,14 @@ class BaxterArm:
         r_gi, t_gi = self.grasp(task)
         pos = fr.gripper + np.einsum("nij,j->ni", fr.gripper_rotation, t_gi)
         rot = fr.gripper_rotation @ r_gi
-        return np.concatenate([pos, _rot_to_quat(rot)], axis=1)
+        return np.concatenate([pos, matrix_to_quat(rot)], axis=1)
 
     def gripper_target(self, item_pose: Pose | Sequence[float] | np.ndarray, task: Task) -> pin.SE3:
         """The gripper pose that holds the item at ``item_pose``."""
         import pinocchio as pin
 
         p = pose_to_array(item_pose)
-        r_wi = _quat_to_rot(p[3:])
+        r_wi = quat_to_matrix(p[3:])
         r_gi, t_gi = self.grasp(task)
         r_wg = r_wi @ r_gi.T
         t_wg = p[:3] - r_wg @ t_gi
@@ -314,16 +283,18 @@ class BaxterArm:
         task: Task,
         rng: np.random.Generator,
         *,
+        scene: CheckoutScene,
         seeds: Iterable[np.ndarray] = (),
         posture: np.ndarray | None = None,
         restarts: int = 12,
-        scene: CheckoutScene | None = None,
         tol: float = 1e-4,
         iters: int = 120,
         posture_gain: float = 0.05,
         posture_iters: int = 0,
     ) -> np.ndarray:
-        """A collision-free configuration holding the item at ``item_pose``.
+        """A configuration holding the item at ``item_pose`` that is collision-free in ``scene``
+        (the task's :class:`~coactive.simulation.scene.CheckoutScene` for this arm, e.g.
+        ``world_for(task).scene``).
 
         Tries ``seeds`` first, then ``restarts`` random configurations drawn from ``rng``
         within the joint limits. ``posture`` (default: a natural reach) is the null-space
@@ -331,8 +302,6 @@ class BaxterArm:
         """
         target = self.gripper_target(item_pose, task)
         posture = self.natural if posture is None else np.asarray(posture, dtype=np.float64)
-        if scene is None:
-            scene = scene_for(task, self)
         guesses = [np.asarray(s, dtype=np.float64) for s in seeds] + [posture]
         best = np.inf
         best_collides = False
@@ -362,31 +331,11 @@ class BaxterArm:
         )
 
 
-_SCENES: dict[tuple[Task, int], CheckoutScene] = {}
-
-
-def scene_for(task: Task, arm: BaxterArm) -> CheckoutScene:
-    """A cached :class:`~coactive.simulation.scene.CheckoutScene` for (task, arm); keyed on the
-    task's whole content, so a modified copy with the same id gets its own scene."""
-    from coactive.simulation.scene import CheckoutScene
-
-    key = (task, id(arm))
-    sc = _SCENES.get(key)
-    if sc is None or sc.arm is not arm:
-        if len(_SCENES) > 128:
-            _SCENES.clear()
-        sc = CheckoutScene(task, arm)
-        _SCENES[key] = sc
-    return sc
-
-
 __all__ = [
     "NATURAL",
     "REST_POSE",
     "ASIDE",
     "ArmFrames",
     "BaxterArm",
-    "pose_to_array",
     "rest_pose",
-    "scene_for",
 ]

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from coactive.errors import ConfigError
-from coactive.simulation.robot import BaxterArm, _quat_to_rot
+from coactive.simulation.robot import BaxterArm
+from coactive.simulation.rotations import quat_to_matrix
 from coactive.simulation.tasks import ATTRIBUTES, Person, Pose, Shape, Task, attribute_vector
 
 HORIZON = 1.0
@@ -96,7 +97,7 @@ def _se3(pose: Pose):
     import pinocchio as pin
 
     return pin.SE3(
-        _quat_to_rot(np.asarray(pose.quaternion)), np.asarray(pose.position, dtype=float)
+        quat_to_matrix(np.asarray(pose.quaternion)), np.asarray(pose.position, dtype=float)
     )
 
 
@@ -239,7 +240,7 @@ class CheckoutScene:
             p = p[None]
         if p.ndim != 2 or p.shape[1] != 7:
             raise ConfigError(f"item poses must be (N, 7), got {np.shape(poses)}")
-        return p[:, :3], _quat_to_rot(p[:, 3:])
+        return p[:, :3], quat_to_matrix(p[:, 3:])
 
     def _distances(self, poses: np.ndarray, prim_idx: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """(N,K) signed distances and (N,K,3) vectors (nearest on other minus nearest on item)
@@ -299,7 +300,7 @@ class CheckoutScene:
         r_item = _footprint_radius(self.task.item.shape)
         out = np.zeros((pos.shape[0], len(self._objects)), dtype=bool)
         for k, o in enumerate(self._objects):
-            rot = _quat_to_rot(np.asarray(o.pose.quaternion))
+            rot = quat_to_matrix(np.asarray(o.pose.quaternion))
             local = (pos - np.asarray(o.pose.position)) @ rot  # world -> object frame
             if o.shape.kind == "box":
                 hx, hy = o.shape.size[0] / 2, o.shape.size[1] / 2

@@ -101,11 +101,12 @@ def _signal_features_batched(poses: np.ndarray, vertical: np.ndarray) -> np.ndar
 def run() -> list[BenchResult]:
     from coactive.simulation.catalogue import BASE_TASKS
     from coactive.simulation.features import featurize, featurize_one, resample
-    from coactive.simulation.robot import BaxterArm, scene_for
+    from coactive.simulation.robot import BaxterArm
+    from coactive.simulation.world import World
 
     task = next(t for t in BASE_TASKS if t.task_id == TASK_ID)
     arm = BaxterArm(task.arm)
-    scene = scene_for(task, arm)
+    scene = World(task, arm).scene
     trajs = _candidates(task, arm, N_TRAJ, seed=0)
     featurize(task, trajs[:2], arm=arm, scene=scene)  # warm imports
 

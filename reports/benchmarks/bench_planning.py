@@ -19,19 +19,19 @@ SEED = 99
 
 
 def _plan_all(pairs, seeds) -> tuple[float, int, int]:
-    """CPU seconds, successes and validity checks for planning each seed on each (task, scene)."""
+    """CPU seconds, successes and validity checks for planning each seed on each (task, world)."""
     from coactive.errors import PlanningError, UnreachablePoseError
     from coactive.simulation.planner import _sample_one, default_arm, endpoint_configs
 
     ok = checks = 0
     t0 = time.process_time()
-    for task, scene in pairs:
-        arm = default_arm(task)
-        q_start, q_goal = endpoint_configs(task, arm)
+    for task, world in pairs:
+        q_start, q_goal = endpoint_configs(task, default_arm(task))
+        scene = world.scene
         c0 = scene.n_checks
         for s in seeds:
             try:
-                _sample_one(task, arm, scene, q_start, q_goal, s, 1.0)
+                _sample_one(task, world, q_start, q_goal, s, 1.0)
                 ok += 1
             except (PlanningError, UnreachablePoseError):
                 pass
@@ -43,7 +43,7 @@ def run() -> list[BenchResult]:
     from coactive.seeding import derive_seed
     from coactive.simulation.catalogue import get_task
     from coactive.simulation.planner import default_arm, endpoint_configs, sample_candidates
-    from coactive.simulation.scene import CheckoutScene
+    from coactive.simulation.world import World
 
     tasks = [get_task(t) for t in TASKS]
     for t in tasks:  # warm caches: model, scenes, start/goal IK
@@ -60,8 +60,10 @@ def run() -> list[BenchResult]:
     rate = n / cpu
 
     seeds = [derive_seed(SEED, "bench", i) for i in range(PER_TASK)]
-    real = [(t, CheckoutScene(t, default_arm(t))) for t in tasks]
-    free = [(t, CheckoutScene(replace(t, objects=(), person=None), default_arm(t))) for t in tasks]
+    real = [(t, World(t, default_arm(t))) for t in tasks]
+    free = [(t, World(replace(t, objects=(), person=None), default_arm(t))) for t in tasks]
+    for _, w in real + free:
+        _ = w.scene  # built before the clock starts, as in a dataset build
     # interleaved, best of two, to damp noise from other processes
     runs_free, runs_real = [], []
     for _ in range(2):

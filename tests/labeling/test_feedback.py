@@ -337,8 +337,8 @@ def sim_set():
 def test_zerog_on_the_planner_gives_new_collision_free_featurised_trajectory(sim_set, kind):
     from coactive.labeling.checks import check_determinism, check_event
     from coactive.simulation.features import featurize
-    from coactive.simulation.planner import default_arm, first_collision
-    from coactive.simulation.robot import scene_for
+    from coactive.simulation.planner import first_collision
+    from coactive.simulation.world import world_for
 
     cs = sim_set
     pref = ExpertUser() if kind == "expert" else LinearUser(seed=2)
@@ -352,8 +352,7 @@ def test_zerog_on_the_planner_gives_new_collision_free_featurised_trajectory(sim
     assert ybar.planner == "zerog" and ybar.trajectory_id not in cs.trajectory_ids
     assert ev.s_feedback > ev.s_shown
     assert np.allclose(ev.feedback_phi, featurize(cs.task, [ybar]).phi[0])
-    arm = default_arm(cs.task)
-    assert first_collision(scene_for(cs.task, arm), ybar.waypoints) is None
+    assert first_collision(world_for(cs.task).scene, ybar.waypoints) is None
     changed = np.any(np.abs(ybar.waypoints - y.waypoints) > 1e-9, axis=1)
     assert changed.any() and not changed[0] and not changed[-1]  # same start and goal
     check_determinism(

@@ -335,13 +335,14 @@ def _hand_path(task, xy: np.ndarray, z: np.ndarray, natural: np.ndarray, tid: st
 @pytest.mark.sim
 def test_heavy_pot_over_the_egg_carton_in_a_real_scene():
     from coactive.simulation.catalogue import BASE_TASKS
-    from coactive.simulation.robot import BaxterArm, scene_for
+    from coactive.simulation.robot import BaxterArm
+    from coactive.simulation.world import World
 
     task = next(
         t for t in BASE_TASKS if t.task_id == "m05-pot"
     )  # heavy cast-iron pot; fragile egg carton at (0.65, 0.18)
     arm = BaxterArm(task.arm)
-    scene = scene_for(task, arm)
+    scene = World(task, arm).scene
     n = 60
     s = np.linspace(0.0, 1.0, n)
     (x0, y0, z0), (_, y1, _) = task.start.position, task.goal.position
@@ -373,13 +374,14 @@ def test_heavy_pot_over_the_egg_carton_in_a_real_scene():
 def test_no_nan_or_inf_on_sampled_trajectories_of_every_base_task():
     from coactive.simulation.catalogue import catalogue
     from coactive.simulation.planner import sample_candidates
-    from coactive.simulation.robot import BaxterArm, scene_for
+    from coactive.simulation.robot import BaxterArm
+    from coactive.simulation.world import World
 
     arms = {}
     for task in catalogue():
         arm = arms.setdefault(task.arm, BaxterArm(task.arm))
         trs = list(sample_candidates(task, 2, seed=7, arm=arm))
-        fs = F.featurize(task, trs, arm=arm, scene=scene_for(task, arm))
+        fs = F.featurize(task, trs, arm=arm, scene=World(task, arm).scene)
         assert fs.phi.shape == (len(trs), PHI_DIM)
         assert np.all(np.isfinite(fs.phi)), task.task_id
         # O(1) scales: distances clipped at D_MAX, log-PSDs of a few units at most

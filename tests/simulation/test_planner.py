@@ -23,7 +23,8 @@ from coactive.simulation.planner import (
     sample_candidates,
     trajectory_from_waypoints,
 )
-from coactive.simulation.robot import REST_POSE, _quat_to_rot
+from coactive.simulation.robot import REST_POSE
+from coactive.simulation.rotations import quat_to_matrix
 from coactive.simulation.scene import CheckoutScene, world_primitives
 
 pytestmark = pytest.mark.sim
@@ -102,7 +103,7 @@ class PhysxContacts:
         full[self.arm_idx] = q
         self.robot.set_qpos(full)
         g = self.links[f"{self.task.arm}_gripper"].entity_pose
-        rot = _quat_to_rot(np.asarray(g.q))
+        rot = quat_to_matrix(np.asarray(g.q))
         pos = np.asarray(g.p) + rot[:, 2] * self.task.item.shape.half_height
         return pos, rot
 
@@ -115,7 +116,7 @@ class PhysxContacts:
         self.robot.set_qpos(full)
         self.robot.set_qvel(np.zeros_like(full))
         g = self.links[f"{self.task.arm}_gripper"].entity_pose
-        rot = _quat_to_rot(np.asarray(g.q))
+        rot = quat_to_matrix(np.asarray(g.q))
         centre = np.asarray(g.p) + rot[:, 2] * self.task.item.shape.half_height
         r_item = rot @ np.diag([-1.0, 1.0, -1.0])
         from scipy.spatial.transform import Rotation
@@ -170,7 +171,7 @@ def test_trajectories_start_and_end_at_the_task_poses(sampled):
             np.testing.assert_allclose(tr.item_poses[0, :3], task.start.position, atol=0.01)
             np.testing.assert_allclose(tr.item_poses[-1, :3], task.goal.position, atol=0.01)
             for pose in (tr.item_poses[0], tr.item_poses[-1]):
-                assert _quat_to_rot(pose[3:])[2, 2] > 0.999  # upright at pick-up and put-down
+                assert quat_to_matrix(pose[3:])[2, 2] > 0.999  # upright at pick-up and put-down
 
 
 def test_item_stays_in_the_gripper(sampled, physx):
@@ -181,7 +182,7 @@ def test_item_stays_in_the_gripper(sampled, physx):
             for q, pose in zip(tr.waypoints, tr.item_poses, strict=True):
                 centre, r_grip = px.item_pose(q)
                 np.testing.assert_allclose(pose[:3], centre, atol=1e-4)
-                r_item = _quat_to_rot(pose[3:])
+                r_item = quat_to_matrix(pose[3:])
                 # item z is the gripper's -z, item x the gripper's -x
                 np.testing.assert_allclose(r_item[:, 2], -r_grip[:, 2], atol=1e-4)
                 np.testing.assert_allclose(r_item[:, 0], -r_grip[:, 0], atol=1e-4)
@@ -276,7 +277,7 @@ def test_plan_between_and_trajectory_from_waypoints_round_trip():
 
 
 def _tilt_deg(poses: np.ndarray) -> np.ndarray:
-    z = _quat_to_rot(poses[:, 3:])[:, 2, 2]
+    z = quat_to_matrix(poses[:, 3:])[:, 2, 2]
     return np.degrees(np.arccos(np.clip(z, -1, 1)))
 
 

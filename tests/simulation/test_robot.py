@@ -9,8 +9,10 @@ import pytest
 from coactive.errors import ConfigError, UnreachablePoseError
 from coactive.simulation.catalogue import catalogue, get_task
 from coactive.simulation.planner import endpoint_configs
-from coactive.simulation.robot import REST_POSE, BaxterArm, _quat_to_rot, scene_for
+from coactive.simulation.robot import REST_POSE, BaxterArm
+from coactive.simulation.rotations import quat_to_matrix
 from coactive.simulation.trajectory import ARM_JOINTS
+from coactive.simulation.world import World
 
 pytestmark = pytest.mark.sim
 
@@ -68,7 +70,7 @@ def test_item_hangs_from_the_gripper_upright_when_it_points_down(arm, rng):
     q = rng.uniform(arm.lower, arm.upper, size=(10, 7))
     fr = arm.fk(q)
     poses = arm.item_poses(q, task)
-    rot = _quat_to_rot(poses[:, 3:])
+    rot = quat_to_matrix(poses[:, 3:])
     # the item's top (centre + half height along its z) is at the fingertips
     top = poses[:, :3] + rot[:, :, 2] * task.item.shape.half_height
     np.testing.assert_allclose(top, fr.gripper, atol=1e-9)
@@ -78,7 +80,7 @@ def test_item_hangs_from_the_gripper_upright_when_it_points_down(arm, rng):
 
 def test_ik_round_trip_and_error_on_unreachable_pose(arm, rng):
     task = get_task("e02-wine")
-    scene = scene_for(task, arm)
+    scene = World(task, arm).scene
     q = arm.ik(task.start, task, rng, scene=scene)
     assert not scene.in_collision(q)
     got = arm.item_poses(q, task)[0]
@@ -94,14 +96,14 @@ def test_ik_refuses_poses_inside_obstacles(arm, rng):
     laptop = next(o for o in task.objects if o.name == "laptop")
     inside = np.array([*laptop.pose.position, 1.0, 0.0, 0.0, 0.0])
     with pytest.raises(UnreachablePoseError, match="collision"):
-        arm.ik(inside, task, rng, restarts=2)
+        arm.ik(inside, task, rng, restarts=2, scene=World(task, arm).scene)
 
 
 def test_every_task_start_and_goal_has_a_collision_free_ik_solution(arm):
     tasks = catalogue(include_variants=True)
     assert len(tasks) == 64
     for task in tasks:
-        scene = scene_for(task, arm)
+        scene = World(task, arm).scene
         q_start, q_goal = endpoint_configs(task, arm)
         for q, pose in ((q_start, task.start), (q_goal, task.goal)):
             assert not scene.in_collision(q), (task.task_id, scene.colliding_pairs(q))
@@ -109,4 +111,4 @@ def test_every_task_start_and_goal_has_a_collision_free_ik_solution(arm):
             got = arm.item_poses(q, task)[0]
             np.testing.assert_allclose(got[:3], pose.position, atol=1e-3, err_msg=task.task_id)
             # upright: item z along world z
-            assert _quat_to_rot(got[3:])[2, 2] > 1 - 1e-5, task.task_id
+            assert quat_to_matrix(got[3:])[2, 2] > 1 - 1e-5, task.task_id
