@@ -5,10 +5,12 @@ Every function takes an ``rr.RecordingStream`` (or makes one) instead of using R
 recording, so library code holds no global state and two recordings can be written at once.
 
 - :func:`log_trajectory`: the counter, the objects and the person as boxes, cylinders,
-  spheres and capsules; Baxter drawn from its URDF's visual meshes (the decimated copies of
-  :func:`coactive.simulation.meshes.visual_urdf`, loaded with trimesh) placed by pinocchio's forward
-  kinematics at every waypoint on the ``time`` timeline, falling back to capsules between the
-  arm's landmarks (:meth:`coactive.simulation.robot.BaxterArm.fk`) when the meshes are unavailable;
+  spheres and capsules; Baxter drawn from its URDF's visual meshes: pinocchio's visual geometry
+  model of the decimated copy (:func:`coactive.simulation.meshes.visual_urdf`) says which mesh
+  sits where on which link, in which colour, and its forward kinematics places every link at
+  every waypoint on the ``time`` timeline (the mesh files themselves are read with trimesh);
+  falling back to capsules between the arm's landmarks
+  (:meth:`coactive.simulation.robot.BaxterArm.fk`) when the meshes are unavailable;
   the item moving and its path as a line strip; and features over time as ``rr.Scalars``:
   the item's height above the counter, its tilt from upright, its clearance to the nearest
   object and its distance to the person.
@@ -20,8 +22,8 @@ recording, so library code holds no global state and two recordings can be writt
 from __future__ import annotations
 
 import math
+import os
 import re
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -30,7 +32,13 @@ from typing import Any
 
 import numpy as np
 
-from coactive.errors import ConfigError, DatasetError
+from coactive.datasets import Dataset
+from coactive.errors import CoactiveError, ConfigError, DatasetError
+from coactive.simulation.assets import share_dir
+from coactive.simulation.meshes import visual_urdf
+from coactive.simulation.robot import REST_POSE, BaxterArm
+from coactive.simulation.rotations import quat_from_z, wxyz_to_xyzw, z_axes
+from coactive.simulation.trajectory import ARM_JOINTS
 
 APP_ID = "coactive"
 MAX_PROPOSAL_CELLS = 64
@@ -60,16 +68,8 @@ def entity(*parts: str) -> str:
 
 
 def _quat_rr(q: Sequence[float]) -> Any:
-    """Our (w, x, y, z) quaternion as Rerun's (x, y, z, w)."""
-    rr = _rr()
-    w, x, y, z = (float(v) for v in q)
-    return rr.Quaternion(xyzw=[x, y, z, w])
-
-
-def _rotate_z(q: np.ndarray) -> np.ndarray:
-    """(N, 3) the local z axis of (N, 4) quaternions (w, x, y, z) in the world frame."""
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=1)
+    """Our (w, x, y, z) quaternion as a Rerun quaternion."""
+    return _rr().Quaternion(xyzw=[float(v) for v in wxyz_to_xyzw(q)])
 
 
 def _shape(stream: Any, path: str, shape: Any, color: Sequence[float], label: str) -> None:
@@ -125,76 +125,59 @@ def log_scene(stream: Any, task: Any, root: str = "world") -> None:
 @dataclass(frozen=True, eq=False)
 class _Visual:
     link: str
-    vertices: np.ndarray  # (m, 3) in the link frame (the visual's origin already applied)
+    vertices: np.ndarray  # (m, 3) in the link frame (the visual's origin and scale applied)
     faces: np.ndarray  # (k, 3)
     normals: np.ndarray | None
     color: tuple[int, int, int]
 
 
-def _rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
-    r, p, y = rpy
-    cr, sr, cp, sp = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
-    cy, sy = math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
+@lru_cache(maxsize=1)
+def visual_model() -> tuple[Any, Any]:
+    """Pinocchio's model of the whole robot and its visual ``GeometryModel``, from the decimated
+    visual URDF (:func:`coactive.simulation.meshes.visual_urdf`). Cached per process: read-only
+    data, not state."""
+    import pinocchio as pin
+
+    return pin.buildModelsFromUrdf(str(visual_urdf(decimate=True)),
+                                   package_dirs=[str(share_dir())], geometry_types=pin.VISUAL)
 
 
 @lru_cache(maxsize=1)
 def robot_visuals() -> tuple[_Visual, ...]:
-    """Baxter's visual meshes (decimated), each in its link's frame. Cached per process:
-    the meshes are read-only data, not state."""
+    """Baxter's visual meshes (decimated), each in its link's frame, with the URDF's colour
+    (pinocchio's visual geometry says where and which; trimesh reads the files). Boxes and
+    cylinders of the URDF's visuals are not drawn. Cached per process: read-only data."""
     import trimesh
 
-    from coactive.simulation.meshes import visual_urdf
-
-    root = ET.parse(visual_urdf(decimate=True)).getroot()
+    model, geometry = visual_model()
     out = []
-    for link in root.findall("link"):
-        for vis in link.findall("visual"):
-            mesh_el = vis.find("geometry/mesh")
-            if mesh_el is None:
-                continue
-            origin = vis.find("origin")
-            attrs = origin.attrib if origin is not None else {}
-            xyz = [float(v) for v in attrs.get("xyz", "0 0 0").split()]
-            rpy = [float(v) for v in attrs.get("rpy", "0 0 0").split()]
-            scale = [float(v) for v in mesh_el.get("scale", "1 1 1").split()]
-            mesh = trimesh.load(mesh_el.get("filename"), force="mesh")
-            if len(mesh.faces) == 0:
-                continue
-            rot = _rpy_matrix(rpy)
-            verts = (np.asarray(mesh.vertices) * scale) @ rot.T + np.asarray(xyz)
-            normals = np.asarray(mesh.vertex_normals) @ rot.T
-            try:
-                rgba = mesh.visual.main_color
-                color = tuple(int(c) for c in rgba[:3])
-            except AttributeError:
-                color = (180, 30, 30)
-            out.append(_Visual(link.get("name"), verts.astype(np.float32),
-                               np.asarray(mesh.faces, dtype=np.uint32), normals.astype(np.float32),
-                               color))
+    for g in geometry.geometryObjects:
+        if not os.path.isfile(g.meshPath):  # a box or cylinder: its "path" is the shape's name
+            continue
+        mesh = trimesh.load(g.meshPath, force="mesh")
+        if len(mesh.faces) == 0:
+            continue
+        frame = model.frames[g.parentFrame]
+        # pinocchio places a geometry relative to its joint; the link's frame sits on that joint
+        in_link = frame.placement.actInv(g.placement)
+        rot, pos = in_link.rotation, in_link.translation
+        verts = (np.asarray(mesh.vertices) * np.asarray(g.meshScale)) @ rot.T + pos
+        normals = np.asarray(mesh.vertex_normals) @ rot.T
+        color = tuple(int(round(255 * float(c))) for c in g.meshColor[:3])
+        out.append(_Visual(frame.name, verts.astype(np.float32),
+                           np.asarray(mesh.faces, dtype=np.uint32), normals.astype(np.float32),
+                           color))
     return tuple(out)
-
-
-@lru_cache(maxsize=1)
-def _full_model():
-    import pinocchio as pin
-
-    from coactive.simulation.assets import baxter_urdf
-
-    return pin.buildModelFromUrdf(str(baxter_urdf()))
 
 
 def link_placements(side: str, waypoints: np.ndarray,
                     links: Sequence[str]) -> dict[str, np.ndarray]:
     """(N, 4, 4) world placement of each of ``links`` at each arm configuration, with every
-    other joint at the arm's rest pose (:data:`coactive.simulation.robot.REST_POSE`)."""
+    other joint at the arm's rest pose (:data:`coactive.simulation.robot.REST_POSE`): pinocchio's
+    forward kinematics of :func:`visual_model`."""
     import pinocchio as pin
 
-    from coactive.simulation.robot import ARM_JOINTS, REST_POSE
-
-    model = _full_model()
+    model, _ = visual_model()
     data = model.createData()
     q = pin.neutral(model)
     for name, value in REST_POSE[side].items():
@@ -204,8 +187,7 @@ def link_placements(side: str, waypoints: np.ndarray,
     out = {ln: np.empty((len(waypoints), 4, 4)) for ln in fids}
     for i, wp in enumerate(np.asarray(waypoints)):
         q[idx] = wp
-        pin.forwardKinematics(model, data, q)
-        pin.updateFramePlacements(model, data)
+        pin.framesForwardKinematics(model, data, q)
         for ln, fid in fids.items():
             out[ln][i] = data.oMf[fid].homogeneous
     return out
@@ -217,7 +199,7 @@ def log_robot(stream: Any, side: str, waypoints: np.ndarray, times: np.ndarray,
     rr = _rr()
     try:
         visuals = robot_visuals()
-    except Exception:  # no meshes (a stripped install): draw the arm from its landmarks
+    except (CoactiveError, OSError):  # no meshes (a stripped install): the arm from its landmarks
         visuals = ()
     if visuals:
         links = sorted({v.link for v in visuals})
@@ -242,8 +224,6 @@ def log_robot(stream: Any, side: str, waypoints: np.ndarray, times: np.ndarray,
                 T = place[ln][i]
                 stream.log(entity(root, ln), rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
         return "meshes"
-    from coactive.simulation.robot import BaxterArm
-
     fr = BaxterArm(side).fk(waypoints)
     for i, t in enumerate(times):
         stream.set_time("time", duration=float(t))
@@ -251,29 +231,11 @@ def log_robot(stream: Any, side: str, waypoints: np.ndarray, times: np.ndarray,
         pts = np.stack([fr.shoulder[i], fr.elbow[i], fr.wrist[i], fr.gripper[i]])
         d = np.diff(pts, axis=0)
         lengths = np.linalg.norm(d, axis=1)
-        quats = [_align_z(v) for v in d]
+        quats = [_quat_rr(quat_from_z(v)) for v in d]
         stream.log(entity(root, "arm"), rr.Capsules3D(
             lengths=lengths, radii=[0.06, 0.05, 0.04], translations=pts[:-1],
             quaternions=quats, colors=[[180, 30, 30]]))
     return "shapes"
-
-
-def _align_z(v: np.ndarray) -> Any:
-    """The rotation taking +z to direction ``v``, as a Rerun quaternion."""
-    rr = _rr()
-    v = np.asarray(v, dtype=np.float64)
-    n = np.linalg.norm(v)
-    if n < 1e-12:
-        return rr.Quaternion(xyzw=[0, 0, 0, 1])
-    v = v / n
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, v)
-    s, c = np.linalg.norm(axis), float(z @ v)
-    if s < 1e-12:
-        return rr.Quaternion(xyzw=[1, 0, 0, 0] if c < 0 else [0, 0, 0, 1])
-    axis = axis / s
-    half = math.atan2(s, c) / 2
-    return rr.Quaternion(xyzw=[*(axis * math.sin(half)), math.cos(half)])
 
 
 # --------------------------------------------------------------------------------------------
@@ -286,7 +248,7 @@ def trajectory_signals(task: Any, traj: Any) -> dict[str, np.ndarray]:
     from the item to the person's vertical axis minus their radius (m)."""
     poses = np.asarray(traj.item_poses)
     pos = poses[:, :3]
-    up = _rotate_z(poses[:, 3:])
+    up = z_axes(poses[:, 3:])
     out = {
         "height": pos[:, 2] - task.counter.top_z,
         "tilt_deg": np.degrees(np.arccos(np.clip(up[:, 2], -1.0, 1.0))),
@@ -349,8 +311,6 @@ def view_trajectory(dataset_dir: str | Path, trajectory_id: str, *, save: str | 
                     spawn: bool = False, robot: bool = True) -> dict[str, Any]:
     """``coactive view``: log ``trajectory_id`` of the dataset to ``save`` (an .rrd file) or
     to a spawned viewer. Returns what was logged."""
-    from coactive.datasets import Dataset
-
     if (save is None) == (not spawn):
         raise ConfigError("give exactly one of save= (an .rrd path) or spawn=True")
     ds = Dataset(dataset_dir)
@@ -380,8 +340,6 @@ def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = 
     """Write the study's recording (default ``RUN/study.rrd``, written to a temporary file and
     renamed into place). ``ctx``: the :class:`coactive.reports.study.StudyContext` whose candidate
     sets hold the trajectories; without one, the trajectories are read from the study's dataset."""
-    import os
-
     rr = _rr()
     from coactive.reports.study import read_rounds, read_study, read_trace
 
@@ -393,8 +351,6 @@ def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = 
     if ctx is not None:
         sets = ctx.sets
     else:
-        from coactive.datasets import Dataset
-
         ds = Dataset(read_study(run)["dataset"])
         wanted = sorted(set(trace["task_id"]))[:MAX_PROPOSAL_CELLS]
         sets = {cs.task_id: cs for cs in ds.candidate_sets(wanted, with_trajectories=True)}

@@ -96,3 +96,55 @@ def test_entity_paths_are_escaped():
     assert entity("tasks", "m01-cereal~object", "tpp:robot-arm") == \
         "tasks/m01-cereal_object/tpp_robot-arm"
     assert entity("world/robot", "left_wrist") == "world/robot/left_wrist"
+
+
+@pytest.mark.sim
+def test_robot_meshes_are_placed_by_pinocchios_visual_model(rng):
+    import pinocchio as pin
+    import trimesh
+
+    from coactive.reports.recording import link_placements, robot_visuals, visual_model
+    from coactive.simulation.robot import REST_POSE, BaxterArm
+    from coactive.simulation.trajectory import ARM_JOINTS
+
+    arm = BaxterArm("left")
+    q = rng.uniform(arm.lower, arm.upper, size=(4, 7))
+    visuals = robot_visuals()
+    place = link_placements("left", q, sorted({v.link for v in visuals} | {"left_gripper"}))
+    # the links follow the planner's arm: the gripper frame is where BaxterArm.fk puts it
+    np.testing.assert_allclose(place["left_gripper"][:, :3, 3], arm.fk(q).gripper, atol=1e-12)
+    # and every mesh lands where pinocchio's own geometry placements put it
+    model, geometry = visual_model()
+    data, gdata = model.createData(), pin.GeometryData(geometry)
+    full = pin.neutral(model)
+    for name, value in REST_POSE["left"].items():
+        full[model.idx_qs[model.getJointId(name)]] = value
+    full[[model.idx_qs[model.getJointId(j)] for j in ARM_JOINTS["left"]]] = q[-1]
+    pin.forwardKinematics(model, data, full)
+    pin.updateGeometryPlacements(model, data, geometry, gdata)
+    meshes = [g for g in geometry.geometryObjects if g.meshPath.endswith(".glb")]
+    assert len(meshes) == len(visuals) > 20
+    for g, v in zip(meshes, visuals, strict=True):
+        raw = np.asarray(trimesh.load(g.meshPath, force="mesh").vertices) * g.meshScale
+        o_m_g = gdata.oMg[geometry.getGeometryId(g.name)]
+        want = raw @ o_m_g.rotation.T + o_m_g.translation
+        T = place[v.link][-1]
+        np.testing.assert_allclose(v.vertices @ T[:3, :3].T + T[:3, 3], want, atol=1e-6)
+
+
+@pytest.mark.sim
+def test_robot_falls_back_to_capsules_without_meshes(monkeypatch, tmp_path):
+    from coactive.errors import ConfigError
+    from coactive.reports import recording
+
+    def no_meshes():
+        raise ConfigError("visual meshes are missing")
+
+    monkeypatch.setattr(recording, "robot_visuals", no_meshes)
+    stream = recording.new_stream("test")
+    stream.save(str(tmp_path / "arm.rrd"))
+    mode = recording.log_robot(stream, "left", np.zeros((3, 7)), np.linspace(0, 1, 3))
+    stream.flush()
+    stream.disconnect()
+    assert mode == "shapes"
+    assert "/world/robot/arm" in recording_entities(tmp_path / "arm.rrd")
