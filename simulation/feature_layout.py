@@ -12,6 +12,7 @@ Declared once here so that features, datasets, learners and reports agree on it.
 
 from __future__ import annotations
 
+from coactive.errors import ConfigError
 from coactive.simulation.tasks import ATTRIBUTES
 
 N_ATTR = len(ATTRIBUTES)
@@ -42,8 +43,6 @@ GROUP_NAMES: tuple[str, ...] = (
 
 def group_slice(name: str) -> slice:
     """The slice of group ``name``; ``all`` gives the whole vector."""
-    from coactive.errors import ConfigError
-
     if name == "all":
         return slice(0, PHI_DIM)
     try:
