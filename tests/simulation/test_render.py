@@ -300,7 +300,7 @@ def test_decimated_meshes_keep_the_silhouette(renderer, task):
 
 @pytest.mark.render
 def test_render_cli_writes_the_videos(monkeypatch, tmp_path, capsys, renderer, task):
-    from coactive.simulation import catalogue, planner
+    from coactive.simulation import render_cli
     from coactive.simulation.render_cli import register
 
     traj = _trajectory(renderer, task, n=3, duration=0.4)
@@ -310,8 +310,8 @@ def test_render_cli_writes_the_videos(monkeypatch, tmp_path, capsys, renderer, t
         calls.append((t.task_id, n, seed))
         return [traj] * n
 
-    monkeypatch.setattr(catalogue, "get_task", lambda task_id: task)
-    monkeypatch.setattr(planner, "sample_candidates", fake_sample)
+    monkeypatch.setattr(render_cli, "get_task", lambda task_id: task)
+    monkeypatch.setattr(render_cli, "sample_candidates", fake_sample)
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers())
     args = parser.parse_args(["render", "--task", task.task_id, "--seed", "4", "-n", "1",
