@@ -13,6 +13,10 @@ tried first with OMPL's motion validator); the joint path is resampled to 40-60 
 time-parameterised with a minimum-jerk profile over 3-6 s, and checked densely where a
 resampled step leaves the checked polyline (a cut corner) before it is returned.
 
+A task's collision scene, its OMPL set-up (:mod:`coactive.simulation.joint_planner`) and the
+arm's start and goal configurations come from its :class:`~coactive.simulation.world.World`,
+built once per process and shared with the features and the simulated users.
+
 Determinism: OMPL's global seed is set (``ou.RNG.setSeed``) before every planner is built, a
 segment's search stops on a validity-check budget rather than on the clock, and only
 iteration-bounded path simplification is used, so the same seed gives the same trajectories

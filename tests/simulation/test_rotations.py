@@ -29,8 +29,8 @@ def test_order_conversions_are_inverse_and_match_scipy(quats):
 def test_quat_to_matrix_is_scipys_rotation(quats):
     ours = R.quat_to_matrix(quats)
     np.testing.assert_allclose(ours, R.as_rotation(quats).as_matrix(), atol=1e-14)
-    np.testing.assert_allclose(ours @ np.swapaxes(ours, 1, 2), np.broadcast_to(np.eye(3), ours.shape),
-                               atol=1e-14)
+    eye = np.broadcast_to(np.eye(3), ours.shape)
+    np.testing.assert_allclose(ours @ np.swapaxes(ours, 1, 2), eye, atol=1e-14)
     assert R.quat_to_matrix(quats[0]).shape == (3, 3)
     assert R.quat_to_matrix(quats.reshape(20, 10, 4)).shape == (20, 10, 3, 3)
 
