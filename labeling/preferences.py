@@ -22,11 +22,19 @@ Terms (each a non-negative cost, 0 for a perfect trajectory; s* = -sum_g weight_
                   direction changes;
 ``arm``           a contorted arm: joints near their limits, wrist spinning, and (with forward
                   kinematics) the elbow dropping below the wrist;
-``efficiency``    detours: item path length beyond the straight line.
+``efficiency``    detours: item path length beyond the straight line;
+``overhead``      (opt-in) any item carried over the other goods on the counter, whatever they
+                  are (coverage times closeness, max and mean over time);
+``berth``         (opt-in) the time the item spends within the persona's clearance of any object
+                  (a mean over time, where ``clearance`` takes the closest moment).
 
 Activity types weigh the terms differently (environment-centric tasks care most about the
 objects, human-centric ones about the person), and named personas (:data:`PERSONAS`) scale
-them again, so that simulated users disagree as the paper's five users did.
+them again and move their thresholds, so that simulated users disagree as the paper's five
+users did. The ``default`` persona is the paper's single expert; the five others
+(:data:`USER_STUDY`) are people with conflicting, plausible priorities, each described in words
+(:attr:`Persona.description`). Opt-in terms (:data:`OPT_IN_TERMS`) weigh 0 unless a persona
+scales them, so adding one never changes an existing persona's judgement.
 
 :class:`LinearUser` is the opposite on purpose: s* = w* . phi over the very phi the learners
 see, with w* drawn from a recorded seed, so that TPP's model is realisable and the regret bound
@@ -62,8 +70,14 @@ TERMS: tuple[str, ...] = (
     "smooth",
     "arm",
     "efficiency",
+    "overhead",
+    "berth",
 )
 """The expert's cost terms, in report order."""
+
+OPT_IN_TERMS: frozenset[str] = frozenset({"overhead", "berth"})
+"""Terms that weigh 0 for a persona that does not scale them (the default expert ignores them)."""
+_BASE = len(TERMS) - len(OPT_IN_TERMS)  # the opt-in terms come last
 
 ACTIVITY_WEIGHTS: dict[str, dict[str, float]] = {
     "manipulation": {
@@ -76,6 +90,8 @@ ACTIVITY_WEIGHTS: dict[str, dict[str, float]] = {
         "smooth": 1.2,
         "arm": 0.8,
         "efficiency": 0.5,
+        "overhead": 0.8,
+        "berth": 0.6,
     },
     "environment": {
         "person": 1.0,
@@ -87,6 +103,8 @@ ACTIVITY_WEIGHTS: dict[str, dict[str, float]] = {
         "smooth": 0.6,
         "arm": 0.5,
         "efficiency": 0.3,
+        "overhead": 1.2,
+        "berth": 1.2,
     },
     "human": {
         "person": 3.0,
@@ -98,6 +116,8 @@ ACTIVITY_WEIGHTS: dict[str, dict[str, float]] = {
         "smooth": 0.8,
         "arm": 0.5,
         "efficiency": 0.3,
+        "overhead": 1.0,
+        "berth": 0.8,
     },
 }
 """How much each activity type cares about each term, before the persona's scaling."""
@@ -111,12 +131,16 @@ JOINT_UPPER = np.array([1.70167993878, 1.047, 3.05417993878, 2.618, 3.059, 2.094
 
 @dataclass(frozen=True)
 class Persona:
-    """How one simulated user weighs the expert's terms and where their thresholds lie."""
+    """How one simulated user weighs the expert's terms and where their thresholds lie.
+
+    The defaults are the paper's single expert (the ``default`` persona); every other persona
+    says in :attr:`description` who they are and why they judge as they do."""
 
     name: str
     """Stable name (``default``, ``cautious``, ...), recorded in the labels table."""
     scale: Mapping[str, float] = field(default_factory=dict)
-    """Multiplier per term of :data:`TERMS` (missing terms: 1.0)."""
+    """Multiplier per term of :data:`TERMS` (missing terms: 1.0; missing opt-in terms,
+    :data:`OPT_IN_TERMS`: 0.0)."""
     safe_distance: float = 0.55
     """Metres: a sharp item closer than this to the person is penalised."""
     tilt_tolerance_deg: float = 12.0
@@ -125,6 +149,22 @@ class Persona:
     """Metres above the surface below that a fragile item may travel for free."""
     clearance: float = 0.06
     """Metres: any item closer than this to any object is penalised."""
+    description: str = ""
+    """Who this user is and what they care about, in words (printed by the reports)."""
+    detour_tolerance: float = 1.2
+    """Item path length, as a multiple of the straight start-goal line, that is not yet a
+    detour (the ``efficiency`` hinge; >= 1)."""
+    level_everything: bool = False
+    """Judge every item's tilt as if it were fragile (a user who carries a box of cereal like
+    a full glass); False: only fragile and liquid items (others only past 60 degrees)."""
+    low_everything: bool = False
+    """Judge every item's height above the surface below as if it were fragile (a user who
+    wants anything that might slip to fall short); False: only fragile and liquid items."""
+    spill_cost: float = 2.0
+    """The step added to the ``tilt`` cost when a liquid passes 35 degrees (it spills)."""
+    plain_item_danger: float = 0.1
+    """How much an item that is neither sharp (1.0) nor hot (0.5) counts near the person, in
+    [0, 1]."""
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.scale) - set(TERMS))
@@ -137,49 +177,158 @@ class Persona:
         for f in ("safe_distance", "tilt_tolerance_deg", "surface_height", "clearance"):
             if getattr(self, f) <= 0:
                 raise ConfigError(f"persona {self.name}: {f} must be > 0, got {getattr(self, f)}")
+        if not self.detour_tolerance >= 1.0:
+            raise ConfigError(
+                f"persona {self.name}: detour_tolerance must be >= 1 (a multiple of the "
+                f"straight line), got {self.detour_tolerance}"
+            )
+        if not self.spill_cost >= 0:
+            raise ConfigError(
+                f"persona {self.name}: spill_cost must be >= 0, got {self.spill_cost}"
+            )
+        if not 0.0 <= self.plain_item_danger <= 1.0:
+            raise ConfigError(
+                f"persona {self.name}: plain_item_danger must be in [0, 1], "
+                f"got {self.plain_item_danger}"
+            )
 
     def weight(self, activity: str, term: str) -> float:
-        return ACTIVITY_WEIGHTS[activity][term] * float(self.scale.get(term, 1.0))
+        default = 0.0 if term in OPT_IN_TERMS else 1.0
+        return ACTIVITY_WEIGHTS[activity][term] * float(self.scale.get(term, default))
 
 
 PERSONAS: dict[str, Persona] = {
     p.name: p
     for p in (
-        Persona("default"),
+        Persona(
+            "default",
+            description=(
+                "The paper's expert labeller: keeps sharp items away from the person, fragile "
+                "and liquid items upright and low, heavy items off fragile ones and liquids off "
+                "electronics, the motion smooth and the arm natural; detours matter little."
+            ),
+        ),
+        # The five user-study personas. Each has one or two concerns that dominate and that
+        # conflict with another persona's on these tasks (high vs low, over the goods vs round
+        # them, short vs wide berth, level vs anything else); each still minds the disasters
+        # everyone minds (a collision, a knife at the customer, a spill), through the terms it
+        # keeps at a smaller weight.
         Persona(
             "cautious",
             {
-                "person": 2.0,
-                "heavy_fragile": 2.0,
-                "liquid_electronic": 2.0,
-                "clearance": 2.5,
-                "efficiency": 0.2,
+                "clearance": 3.0,
+                "berth": 3.0,
+                "person": 1.5,
+                "heavy_fragile": 1.5,
+                "liquid_electronic": 1.5,
+                "tilt": 0.5,
+                "height": 0.0,
+                "smooth": 0.5,
+                "arm": 0.5,
+                "efficiency": 0.0,
             },
+            clearance=0.20,
             safe_distance=0.7,
-            clearance=0.10,
+            plain_item_danger=0.5,
+            spill_cost=6.0,
+            description=(
+                "Nervous about bumps: wants the item to keep about 20 cm of air from everything "
+                "on the counter for as much of the motion as it can, so lifts it high over the "
+                "goods, and keeps any item, not only a blade, 70 cm from the customer; a long "
+                "or slow way round is fine, and a liquid may lean as long as it does not spill."
+            ),
         ),
         Persona(
             "efficient",
-            {"efficiency": 5.0, "smooth": 0.5, "height": 0.4, "clearance": 0.5},
-            safe_distance=0.45,
-            surface_height=0.2,
+            {
+                "efficiency": 25.0,
+                "tilt": 0.5,
+                "height": 0.0,
+                "heavy_fragile": 0.5,
+                "liquid_electronic": 0.5,
+                "clearance": 0.3,
+                "smooth": 0.0,
+                "arm": 0.3,
+            },
+            detour_tolerance=1.0,
+            safe_distance=0.3,
+            clearance=0.02,
+            description=(
+                "In a hurry, like a cashier with a queue: wants the shortest, most direct "
+                "path, every centimetre beyond the straight line counting; low and close past "
+                "other things is fine as long as nothing is touched, a blade stays 30 cm from "
+                "the customer and nothing spills; bumps and a busy arm hardly matter."
+            ),
         ),
-        Persona("smooth", {"smooth": 4.0, "arm": 2.5, "efficiency": 1.5, "tilt": 0.7}),
+        Persona(
+            "smooth",
+            {
+                "smooth": 3.0,
+                "arm": 3.0,
+                "tilt": 0.2,
+                "height": 0.3,
+                "person": 0.5,
+                "clearance": 0.5,
+                "heavy_fragile": 0.5,
+                "liquid_electronic": 0.5,
+                "efficiency": 0.0,
+            },
+            description=(
+                "Watches the robot rather than the groceries: wants fluid motion without ups "
+                "and downs or sharp turns, and a natural, relaxed arm (elbow above the wrist, "
+                "the wrist not winding, joints away from their limits); route, height and path "
+                "length matter little."
+            ),
+        ),
         Persona(
             "safety-first",
-            {"person": 4.0, "tilt": 2.0, "height": 2.0, "efficiency": 0.0},
-            safe_distance=0.8,
-            tilt_tolerance_deg=6.0,
-            surface_height=0.08,
+            {
+                "person": 3.0,
+                "overhead": 3.0,
+                "height": 6.0,
+                "heavy_fragile": 2.0,
+                "liquid_electronic": 2.0,
+                "tilt": 0.7,
+                "smooth": 0.5,
+                "arm": 0.5,
+                "efficiency": 0.0,
+            },
+            safe_distance=0.9,
+            plain_item_danger=0.6,
+            low_everything=True,
+            surface_height=0.05,
+            description=(
+                "Thinks about what could go wrong: keeps whatever is carried on the robot's "
+                "side, 90 cm from the customer whatever it is, never over the other goods (a "
+                "dropped item would land on them) and low over the surface below so that a drop "
+                "falls short; accepts detours, and some tilt, to get that."
+            ),
         ),
         Persona(
             "upright",
-            {"tilt": 4.0, "height": 2.5, "arm": 0.5, "person": 0.7},
-            tilt_tolerance_deg=4.0,
+            {
+                "tilt": 2.5,
+                "height": 0.0,
+                "clearance": 0.5,
+                "person": 0.5,
+                "smooth": 0.1,
+                "arm": 0.2,
+            },
+            level_everything=True,
+            tilt_tolerance_deg=3.0,
+            clearance=0.04,
+            description=(
+                "Keeps things level: every item, a cereal box as much as a wine glass, should "
+                "stay within a few degrees of upright all the way, as a person carrying a tray "
+                "would; route, height, path length and the arm hardly matter."
+            ),
         ),
     )
 }
 """The named personas; ``default`` is the paper's single expert."""
+
+USER_STUDY: tuple[str, ...] = ("cautious", "efficient", "smooth", "safety-first", "upright")
+"""The five personas that stand in for the paper's five users (the user-study preset's)."""
 
 
 def get_persona(name: str | Persona) -> Persona:
@@ -299,7 +448,12 @@ class ExpertUser(PreferenceModel):
         del phi, time_weights  # the expert never reads features
         costs = self.costs(task, trajectories, gamma=gamma)
         w = np.array([self.persona.weight(task.activity, t) for t in TERMS])
-        return -(costs @ w)
+        # The base terms alone, as before the opt-in terms existed, so that a persona that opts
+        # into none (the paper's expert) scores bit for bit as it always has.
+        s = -(costs[:, :_BASE] @ w[:_BASE])
+        if np.any(w[_BASE:]):
+            s = s - costs[:, _BASE:] @ w[_BASE:]
+        return s
 
     def costs(
         self, task: Task, trajectories: Sequence[Trajectory], *, gamma: float = 1.0
@@ -359,20 +513,21 @@ class ExpertUser(PreferenceModel):
         # person: sharp items strongly, hot items less, anything a little
         if sc.person_xy is not None:
             dp = _hinge(np.linalg.norm(p[:, :2] - sc.person_xy[None], axis=1) - sc.person_radius)
-            danger = 1.0 if sharp else (0.5 if hot else 0.1)
+            danger = 1.0 if sharp else (max(0.5, pr.plain_item_danger) if hot
+                                        else pr.plain_item_danger)
             near = _hinge(pr.safe_distance - dp) / pr.safe_distance  # 0..1
             c["person"] = danger * (4.0 * wmax(near) ** 2 + wmean(near) + 2.0 * wmax(speed * near))
         # tilt: fragile and liquid items; a liquid spills past 35 degrees
         tilt = _tilt(tr.item_poses[:, 3:])
         tol = np.deg2rad(pr.tilt_tolerance_deg)
-        if fragile or liquid:
+        if fragile or liquid or pr.level_everything:
             c["tilt"] = 3.0 * wmean(_hinge(tilt - tol)) + wmax(_hinge(tilt - tol))
             if liquid and wmax((tilt > np.deg2rad(35.0)).astype(float)) > 0.5:
-                c["tilt"] += 2.0
+                c["tilt"] += pr.spill_cost
         else:
             c["tilt"] = 0.2 * wmax(_hinge(tilt - np.deg2rad(60.0)))
         # height above the surface below, for what would break or spill if dropped
-        if fragile or liquid:
+        if fragile or liquid or pr.low_everything:
             hi = _hinge(above_surface - pr.surface_height)
             c["height"] = 3.0 * wmean(hi) + 2.0 * wmax(_hinge(above_surface - 0.35))
         if k:
@@ -390,6 +545,14 @@ class ExpertUser(PreferenceModel):
             c["clearance"] = wmax((skim * fragile_k).max(axis=1)) + 5.0 * wmean(
                 (gap3 < 1e-3).any(axis=1).astype(float)
             )
+            # overhead: the item's centre above the other goods (where a dropped item lands),
+            # however high, fragile ones counting double
+            above = np.clip(1.0 - dxy / sc.radii[None, :], 0.0, 1.0) * (gap_z > -0.01)
+            under = (np.sqrt(above) * fragile_k).max(axis=1)
+            c["overhead"] = wmax(under) + 3.0 * wmean(under)
+            # berth: how long the item spends within the persona's clearance of anything (the
+            # clearance term above only sees the closest moment)
+            c["berth"] = 3.0 * wmean((skim * fragile_k).max(axis=1))
         # smoothness: height ups and downs beyond one hump, and direction reversals
         z = p[:, 2]
         dz = np.diff(z)
@@ -424,7 +587,7 @@ class ExpertUser(PreferenceModel):
         length = float(np.sum(np.linalg.norm(step, axis=1)))
         straight = float(np.linalg.norm(p[-1] - p[0]))
         c["efficiency"] = (
-            _hinge(length / max(straight, 0.05) - 1.2) * 0.5
+            _hinge(length / max(straight, 0.05) - pr.detour_tolerance) * 0.5
             + 0.1 * tr.duration / max(straight, 0.05) / 20.0
         )
         return np.array([c[t] for t in TERMS])
@@ -508,8 +671,10 @@ def make_user(
 
 __all__ = [
     "ACTIVITY_WEIGHTS",
+    "OPT_IN_TERMS",
     "PERSONAS",
     "TERMS",
+    "USER_STUDY",
     "ExpertUser",
     "LinearUser",
     "Persona",
