@@ -11,6 +11,7 @@ from coactive.labeling.checks import synthetic_candidate_set
 from coactive.labeling.preferences import (
     PERSONAS,
     TERMS,
+    USER_STUDY,
     ExpertUser,
     LinearUser,
     Persona,
@@ -226,7 +227,7 @@ def test_expert_is_not_linear_in_phi(sim_sets):
     from sklearn.linear_model import RidgeCV
     from sklearn.model_selection import KFold, cross_val_predict
 
-    for persona in ("default", "cautious", "smooth"):
+    for persona in ("default", *USER_STUDY):
         e = ExpertUser(persona)
         x, y = [], []
         for cs in sim_sets:
