@@ -3,8 +3,9 @@
 Three kinds, as the paper's users gave them (section 3) plus the analysis's idealisation:
 
 - ``rerank``: scan down the list and pick the first trajectory perceived better than the top;
-- ``zerog``: move one or a few waypoints of the top trajectory to raise s*, giving a new,
-  collision-free, featurised trajectory (falls back to re-rank when no edit helps);
+- ``zerog``: move the item at one waypoint of the top trajectory, or the arm around it while the
+  item keeps its poses (raise the elbow, relax the arm, unwind the wrist), to raise s*, giving a
+  new, collision-free, featurised trajectory (falls back to re-rank when no edit helps);
 - ``alpha``: pick ybar among the candidates with s*(ybar) >= s*(y) + alpha (s*(y*) - s*(y)) - xi,
   for a requested alpha and slack xi drawn from an exponential distribution.
 
@@ -446,19 +447,39 @@ class ZeroGEditorLike:
 
 
 class ZeroGEditor(ZeroGEditorLike):
-    """Zero-G edits as a person would make them with Baxter's arm in gravity compensation:
-    grab the arm at one waypoint of the top trajectory, move the item (upright it, raise it,
-    lower it towards the counter, or pull it away from the person or the nearest object),
-    and let the robot re-plan the neighbourhood of that waypoint.
+    """Zero-G edits as a person would make them with Baxter's arm in gravity compensation.
 
-    Each edit: a new item pose at waypoint m, inverse kinematics seeded with the old joint
+    **Item edits** (:data:`ITEM_EDITS`): grab the arm at one waypoint of the top trajectory,
+    move the item (upright it, raise it, lower it towards the counter, or pull it away from the
+    person or the nearest object), and let the robot re-plan the neighbourhood of that
+    waypoint: a new item pose at waypoint m, inverse kinematics seeded with the old joint
     configuration (so the arm moves little), OMPL paths from waypoint m - k to the new
     configuration and on to waypoint m + k, resampled by arc length onto the same time stamps,
-    a dense collision check, and forward kinematics for the item poses. Edits that cannot be
-    reached or planned are dropped. Needs the Baxter model and OMPL (``sim``).
+    a dense collision check, and forward kinematics for the item poses.
+
+    **Arm edits** (:data:`ARM_EDITS`): push the arm itself while the item stays where it is,
+    as the paper's users did on the robot. Baxter's arm has 7 joints for the item's 6-D pose,
+    so the elbow can swing about the shoulder-wrist line (the null space) without moving the
+    item: ``elbow-up`` swings it to the highest elbow the null space offers at waypoint m,
+    ``relax-arm`` pulls the arm towards its natural reach (away from joint limits),
+    ``unwind-wrist`` pulls the wrist's roll joints towards the straight joint-space line
+    across the neighbourhood (less winding). The neighbourhood (waypoints m - h .. m + h) is
+    re-planned in the null space: every waypoint keeps its item pose (damped least squares
+    seeded with its old configuration, walking towards the edit's posture by a weight that
+    rises smoothly from 0 at the ends of the neighbourhood to 1 at m), so the item's motion is
+    unchanged and the arm eases into and out of the new posture. An arm edit is dropped when
+    a waypoint's pose cannot be held, a step between waypoints exceeds ``max_joint_step``
+    (the arm would jump to another branch), or the dense collision check fails.
+
+    Edits that cannot be reached or planned are dropped. Needs the Baxter model and OMPL
+    (``sim``).
     """
 
-    EDITS: tuple[str, ...] = ("upright", "raise", "lower", "away")
+    ITEM_EDITS: tuple[str, ...] = ("upright", "raise", "lower", "away")
+    """Edits that move the item (and re-plan the arm around the new pose)."""
+    ARM_EDITS: tuple[str, ...] = ("elbow-up", "relax-arm", "unwind-wrist")
+    """Edits that move the arm in the null space of the item's poses."""
+    EDITS: tuple[str, ...] = ITEM_EDITS + ARM_EDITS
 
     def __init__(
         self,
@@ -468,6 +489,9 @@ class ZeroGEditor(ZeroGEditorLike):
         lower_by: float = 0.08,
         away_by: float = 0.15,
         time_limit: float = 0.3,
+        arm_edits: Sequence[str] = ARM_EDITS,
+        arm_span: float = 0.3,
+        max_joint_step: float = 0.4,
     ) -> None:
         if not fractions or any(not 0.0 < f < 1.0 for f in fractions):
             raise ConfigError(f"fractions must lie in (0, 1), got {tuple(fractions)}")
@@ -478,6 +502,19 @@ class ZeroGEditor(ZeroGEditorLike):
             float(away_by),
         )
         self.time_limit = float(time_limit)
+        unknown = [e for e in arm_edits if e not in self.ARM_EDITS]
+        if unknown:
+            raise ConfigError(f"unknown arm edits {unknown}; known: {list(self.ARM_EDITS)}")
+        self.arm_edits = tuple(arm_edits)
+        """The arm edits proposed (empty: item edits only)."""
+        if not 0.0 < arm_span <= 0.5:
+            raise ConfigError(f"arm_span must be in (0, 0.5], got {arm_span}")
+        self.arm_span = float(arm_span)
+        """Half-width of an arm edit's neighbourhood, as a fraction of the waypoints."""
+        if not max_joint_step > 0:
+            raise ConfigError(f"max_joint_step must be > 0 radians, got {max_joint_step}")
+        self.max_joint_step = float(max_joint_step)
+        """Radians: the largest joint change between waypoints an arm edit may make."""
 
     def _targets(self, task: Task, pose: np.ndarray) -> list[tuple[str, np.ndarray]]:
         up = pose.copy()
@@ -524,6 +561,22 @@ class ZeroGEditor(ZeroGEditorLike):
         base = y.trajectory_id.rsplit("/", 1)[-1]
         tag = f"{int(rng.integers(16**6)):06x}"
         out: list[Trajectory] = []
+
+        def emit(q: np.ndarray, m: int, name: str, **meta) -> None:
+            out.append(
+                trajectory_from_waypoints(
+                    task,
+                    q,
+                    y.times,
+                    arm=arm,
+                    trajectory_id=f"{task.task_id}/zg-{base}-{tag}-{m}-{name}",
+                    planner="zerog",
+                    seed=y.seed,
+                    family=y.family,
+                    meta={"edit": name, "waypoint": m, "base": y.trajectory_id, **meta},
+                )
+            )
+
         for frac in self.fractions:
             m = int(np.clip(round(frac * (n - 1)), 1, n - 2))
             a, b = max(0, m - k), min(n - 1, m + k)
@@ -555,21 +608,98 @@ class ZeroGEditor(ZeroGEditorLike):
                 seg = _resample_by_arc(np.concatenate([p1, p2[1:]]), b - a + 1)
                 if first_collision(scene, seg) is not None:
                     continue
-                q = np.concatenate([y.waypoints[:a], seg, y.waypoints[b + 1 :]])
-                out.append(
-                    trajectory_from_waypoints(
-                        task,
-                        q,
-                        y.times,
-                        arm=arm,
-                        trajectory_id=f"{task.task_id}/zg-{base}-{tag}-{m}-{name}",
-                        planner="zerog",
-                        seed=y.seed,
-                        family=y.family,
-                        meta={"edit": name, "waypoint": m, "base": y.trajectory_id},
-                    )
-                )
+                emit(np.concatenate([y.waypoints[:a], seg, y.waypoints[b + 1 :]]), m, name)
+            for name, q in self._arm_edits(task, y, m, arm, scene):
+                if first_collision(scene, q) is None:
+                    emit(q, m, name, kind="arm")
         return out
+
+    # ------------------------------------------------------------------ arm edits
+    def _arm_edits(self, task: Task, y: Trajectory, m: int, arm, scene):
+        """(name, (n, 7) joint path) for each feasible arm edit at waypoint ``m``; the item's
+        poses are held at every waypoint (collisions are checked by the caller)."""
+        if not self.arm_edits:
+            return []
+        from coactive.errors import UnreachablePoseError
+
+        n = y.n_waypoints
+        h = max(2, int(round(self.arm_span * (n - 1))))
+        a, b = max(0, m - h), min(n - 1, m + h)
+        q_old = y.waypoints
+        # the weight of the edit along the neighbourhood: 0 at its ends, 1 at m, smooth between
+        idx = np.arange(a, b + 1)
+        u = np.where(idx <= m, (idx - a) / max(m - a, 1), (b - idx) / max(b - m, 1))
+        ramp = u * u * (3.0 - 2.0 * u)
+        chord = q_old[a] + (idx - a)[:, None] / max(b - a, 1) * (q_old[b] - q_old[a])[None]
+        out = []
+        for name in self.arm_edits:
+            if name == "elbow-up":
+                posture = self._elbow_up_posture(task, y, m, arm, scene)
+                if posture is None:
+                    continue
+                postures = np.repeat(posture[None], len(idx), axis=0)
+            elif name == "relax-arm":
+                postures = np.repeat(arm.natural[None], len(idx), axis=0)
+            else:  # unwind-wrist: the roll joints w0 and w2 along the straight joint-space line
+                postures = q_old[a : b + 1].copy()
+                postures[:, [4, 6]] = chord[:, [4, 6]]
+            q = q_old.copy()
+            try:
+                for j, i in enumerate(idx):
+                    if ramp[j] <= 0.0:
+                        continue
+                    goal = q_old[i] + ramp[j] * (postures[j] - q_old[i])
+                    q[i] = self._hold(task, y.item_poses[i], q_old[i], goal, arm, scene)
+            except UnreachablePoseError:
+                continue
+            if np.max(np.abs(np.diff(q, axis=0))) > self.max_joint_step:
+                continue  # the arm would jump to another IK branch: not a motion a person makes
+            if np.max(np.abs(q - q_old)) < 1e-3:
+                continue  # the null space offered nothing here
+            out.append((name, q))
+        return out
+
+    @staticmethod
+    def _hold(task: Task, pose: np.ndarray, q0: np.ndarray, posture: np.ndarray, arm, scene):
+        """A configuration holding the item at ``pose``, from ``q0`` walked towards ``posture``
+        in the null space (raises UnreachablePoseError when the pose cannot be held)."""
+        return arm.ik(
+            pose,
+            task,
+            None,
+            seeds=[q0],
+            posture=posture,
+            restarts=0,
+            scene=scene,
+            iters=60,
+            posture_gain=0.3,
+            posture_iters=30,
+        )
+
+    def _elbow_up_posture(self, task: Task, y: Trajectory, m: int, arm, scene):
+        """The posture, among swings of the upper arm's roll and the shoulder, whose null-space
+        walk at waypoint ``m`` lifts the elbow highest above the wrist; None when none lifts it
+        by at least 2 cm."""
+        from coactive.errors import UnreachablePoseError
+
+        q0 = y.waypoints[m]
+
+        def lift(q: np.ndarray) -> float:
+            fr = arm.fk(q)
+            return float(fr.elbow[0, 2] - fr.wrist[0, 2])
+
+        best, best_lift = None, lift(q0) + 0.02
+        for joint, delta in ((2, 1.2), (2, -1.2), (0, 0.8), (0, -0.8)):
+            posture = q0.copy()
+            posture[joint] += delta
+            posture = np.clip(posture, arm.lower, arm.upper)
+            try:
+                q = self._hold(task, y.item_poses[m], q0, posture, arm, scene)
+            except UnreachablePoseError:
+                continue
+            if (v := lift(q)) > best_lift:
+                best, best_lift = q, v
+        return best
 
 
 def _resample_by_arc(path: np.ndarray, n: int) -> np.ndarray:

@@ -381,3 +381,110 @@ def test_rerank_depth_limits_what_the_user_watches():
     assert ev2.kind == "rerank" and ev2.feedback_index == best and ev2.meta["position"] == 2
     with pytest.raises(ConfigError):
         SimulatedUser(pref, "rerank", depth=0)
+
+
+def test_zerog_editor_validation():
+    from coactive.labeling.feedback import ZeroGEditor
+
+    assert set(ZeroGEditor.ARM_EDITS) <= set(ZeroGEditor.EDITS)
+    assert set(ZeroGEditor.ITEM_EDITS) <= set(ZeroGEditor.EDITS)
+    assert ZeroGEditor(arm_edits=()).arm_edits == ()
+    with pytest.raises(ConfigError, match="arm edits"):
+        ZeroGEditor(arm_edits=("wave",))
+    with pytest.raises(ConfigError, match="arm_span"):
+        ZeroGEditor(arm_span=0.0)
+    with pytest.raises(ConfigError, match="max_joint_step"):
+        ZeroGEditor(max_joint_step=0.0)
+
+
+def _contort(task, y, posture, span=0.35):
+    """``y`` with its arm swung towards ``posture`` in the null space of the item's poses over
+    the middle ``2 span`` of its waypoints (smoothly in and out): the same item motion, a
+    different arm."""
+    from coactive.simulation.planner import default_arm
+    from coactive.simulation.robot import scene_for
+
+    arm = default_arm(task)
+    scene = scene_for(task, arm)
+    n = y.n_waypoints
+    m, h = n // 2, int(span * (n - 1))
+    q = y.waypoints.copy()
+    for i in range(m - h, m + h + 1):
+        u = 1.0 - abs(i - m) / h
+        r = u * u * (3.0 - 2.0 * u)
+        if r > 0:
+            q[i] = arm.ik(y.item_poses[i], task, None, seeds=[q[i]],
+                          posture=y.waypoints[i] + r * (posture - y.waypoints[i]), restarts=0,
+                          scene=scene, iters=60, posture_gain=0.3, posture_iters=30)
+    return q
+
+
+@pytest.mark.sim
+def test_zerog_moves_the_arm_when_the_arm_is_what_is_wrong():
+    """A planned, natural trajectory whose arm is swung into an elbow-down posture while the
+    item's motion stays exactly the same: the expert's ``arm`` term is what got worse. The
+    zero-G user then keeps an arm edit (the item is held where it was, the elbow is lifted,
+    s* recovers to the natural trajectory's), and does better than with item edits alone."""
+    from coactive.labeling.checks import check_event
+    from coactive.labeling.feedback import ZeroGEditor
+    from coactive.labeling.preferences import TERMS
+    from coactive.simulation.features import featurize
+    from coactive.simulation.planner import (
+        default_arm,
+        first_collision,
+        sample_candidates,
+        trajectory_from_waypoints,
+    )
+    from coactive.simulation.robot import scene_for
+
+    task = get_task("m01-cereal")
+    arm = default_arm(task)
+    pool = sample_candidates(task, 8, seed=3)
+    good = next(t for t in pool if t.family == "over-high-upright")
+    posture = good.waypoints[good.n_waypoints // 2].copy()
+    posture[0], posture[2] = 1.0, -2.5  # shoulder swung out, upper arm rolled: elbow down
+    bad = trajectory_from_waypoints(task, _contort(task, good, posture), good.times, arm=arm,
+                                    trajectory_id="m01-cereal/elbow-down", planner="test")
+    expert = ExpertUser()
+    k = TERMS.index("arm")
+    c_good, c_bad = expert.costs(task, [good, bad])
+    # the premise: same item motion, a worse arm (the elbow below the wrist), nothing else
+    assert np.abs(bad.item_poses[:, :3] - good.item_poses[:, :3]).max() < 1e-3
+    assert c_bad[k] > c_good[k] + 0.5
+    others = [i for i in range(len(TERMS)) if i != k]
+    assert np.allclose(c_bad[others], c_good[others], atol=0.02)
+    mid = bad.n_waypoints // 2
+    fr_bad, fr_good = arm.fk(bad.waypoints[mid]), arm.fk(good.waypoints[mid])
+    assert fr_bad.elbow[0, 2] < fr_good.elbow[0, 2] - 0.03
+
+    trajs = [bad] + [t for t in pool if t is not good]
+    fs = featurize(task, trajs)
+    cs = CandidateSet(task=task, trajectory_ids=tuple(fs.trajectory_ids), phi=fs.phi,
+                      trajectories=tuple(trajs))
+    s = expert.score(cs)
+    ranking = np.arange(cs.n)  # the elbow-down trajectory on top
+    s_good = expert.score_trajectories(task, [good])[0]
+
+    ev = SimulatedUser(expert, "zerog", satisfied_tol=None, editor=ZeroGEditor()).feedback(
+        cs, ranking, np.random.default_rng(0))
+    check_event(ev, cs, ranking, s)
+    assert ev.kind == "zerog" and ev.meta["edit"] in ZeroGEditor.ARM_EDITS, ev.meta
+    ybar = ev.feedback_trajectory
+    assert ybar.meta["kind"] == "arm"
+    assert np.abs(ybar.item_poses[:, :3] - bad.item_poses[:, :3]).max() < 1e-3  # item held
+    assert first_collision(scene_for(task, arm), ybar.waypoints) is None
+    # the arm eases into and out of its new posture: no joint moves faster than it did before
+    def max_step(q):
+        return np.abs(np.diff(q, axis=0)).max()
+
+    assert max_step(ybar.waypoints) <= 1.2 * max_step(bad.waypoints)
+    assert ev.s_feedback > ev.s_shown + 0.4 and ev.s_feedback >= s_good - 0.05
+    assert expert.costs(task, [ybar])[0][k] < c_bad[k] - 0.4
+    # achieved alpha on the true s* of the candidates
+    assert ev.alpha_achieved == pytest.approx((ev.s_feedback - s[0]) / (s.max() - s[0]))
+
+    items_only = SimulatedUser(expert, "zerog", satisfied_tol=None,
+                               editor=ZeroGEditor(arm_edits=())).feedback(
+        cs, ranking, np.random.default_rng(0))
+    assert items_only.kind != "zerog" or items_only.meta["edit"] in ZeroGEditor.ITEM_EDITS
+    assert items_only.s_feedback < ev.s_feedback
