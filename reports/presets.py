@@ -19,6 +19,7 @@ from types import MappingProxyType
 from typing import Any
 
 from coactive.errors import ConfigError
+from coactive.labeling.preferences import USER_STUDY
 
 TPP_GROUPS: tuple[str, ...] = (
     "tpp:object-object", "tpp:robot-arm", "tpp:object-trajectory", "tpp:object-environment",
@@ -29,10 +30,9 @@ TABLE1_ALGORITHMS: tuple[str, ...] = (
     "geometric", "geometric-planner", "manual", *TPP_GROUPS, "tpp", "mmp-online")
 """The rows of the paper's Table 1, in its order (its Geometric in both readings)."""
 
-USER_STUDY_PERSONAS: tuple[str, ...] = (
-    "cautious", "efficient", "smooth", "safety-first", "upright")
-"""The five simulated users of the user-study preset (names of
-:data:`coactive.labeling.preferences.PERSONAS`, which also holds the paper's single expert,
+USER_STUDY_PERSONAS: tuple[str, ...] = USER_STUDY
+"""The five simulated users of the user-study preset (:data:`coactive.labeling.preferences.
+USER_STUDY`, people with conflicting priorities; PERSONAS also holds the paper's single expert,
 ``default``)."""
 
 PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({

@@ -400,11 +400,10 @@ def _contort(task, y, posture, span=0.35):
     """``y`` with its arm swung towards ``posture`` in the null space of the item's poses over
     the middle ``2 span`` of its waypoints (smoothly in and out): the same item motion, a
     different arm."""
-    from coactive.simulation.planner import default_arm
-    from coactive.simulation.robot import scene_for
+    from coactive.simulation.world import world_for
 
-    arm = default_arm(task)
-    scene = scene_for(task, arm)
+    world = world_for(task)
+    arm, scene = world.arm, world.scene
     n = y.n_waypoints
     m, h = n // 2, int(span * (n - 1))
     q = y.waypoints.copy()
@@ -434,7 +433,7 @@ def test_zerog_moves_the_arm_when_the_arm_is_what_is_wrong():
         sample_candidates,
         trajectory_from_waypoints,
     )
-    from coactive.simulation.robot import scene_for
+    from coactive.simulation.world import world_for
 
     task = get_task("m01-cereal")
     arm = default_arm(task)
@@ -471,7 +470,7 @@ def test_zerog_moves_the_arm_when_the_arm_is_what_is_wrong():
     ybar = ev.feedback_trajectory
     assert ybar.meta["kind"] == "arm"
     assert np.abs(ybar.item_poses[:, :3] - bad.item_poses[:, :3]).max() < 1e-3  # item held
-    assert first_collision(scene_for(task, arm), ybar.waypoints) is None
+    assert first_collision(world_for(task).scene, ybar.waypoints) is None
     # the arm eases into and out of its new posture: no joint moves faster than it did before
     def max_step(q):
         return np.abs(np.diff(q, axis=0)).max()
