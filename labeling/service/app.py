@@ -12,13 +12,16 @@ TOKEN`` and labels are attributed to the token's labeller, never to anything the
   ranking the labeller found better than the top one (``feedback_id == shown_id``: none was).
 - ``POST /api/pairwise`` ``{"shown_id", "other_id", "preference": better|worse|equal}``:
   whether ``shown_id`` is better than, worse than or about equal to ``other_id``.
-- ``POST /api/skip``: do not offer this unit to me again.
+- ``POST /api/skip`` ``{"mode": "likert" (the default), "trajectory_id"}``, ``{"mode": "rerank",
+  "task_id"}`` or ``{"mode": "pairwise", "trajectory_id", "other_id"}``: do not offer this unit
+  to me again.
 - ``GET /api/stats``: admin only; counts per labeller and source, progress, agreement.
 - ``GET /media/{path}?sig=...``: the videos. A ``<video>`` element cannot send a header, so
   the API hands out URLs signed with a per-process secret; the path is also resolved and must
   stay inside the dataset directory (no ``..``, no absolute paths, no symlinks out).
 
-Bad input gets a 4xx whose ``detail`` says what was wrong, and changes nothing.
+Bad input gets a 4xx whose ``detail`` says what was wrong, and changes nothing. Every status an
+operation answers with is in ``/openapi.json`` with its body (:mod:`.models`).
 """
 
 
@@ -41,75 +44,29 @@ from fastapi import Depends, FastAPI, HTTPException, Query, Request
 from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.security import HTTPBearer
 from fastapi.staticfiles import StaticFiles
-from pydantic import BaseModel, ConfigDict, Field
 
 from coactive.errors import ConfigError, DatasetError
 from coactive.labeling.service.agreement import label_stats
 from coactive.labeling.service.assign import Assigner, AssignmentError
 from coactive.labeling.service.auth import Labeller, Registry
 from coactive.labeling.service.catalog import Catalog
+from coactive.labeling.service.models import (
+    EventOut,
+    MeOut,
+    NextOut,
+    PairwiseIn,
+    RatingIn,
+    RatingOut,
+    RerankIn,
+    SkipIn,
+    SkipLikert,
+    SkipOut,
+    SkipRerank,
+    errors,
+)
 from coactive.labeling.service.store import LabelStore, iso, utc_now_us
 
 STATIC_DIR = Path(__file__).parent / "static"
-Id = Annotated[str, Field(min_length=1, max_length=256)]
-
-
-class RatingIn(BaseModel):
-    """A Likert rating of one trajectory."""
-
-    model_config = ConfigDict(extra="forbid")
-    trajectory_id: Id
-    rating: Annotated[int, Field(strict=True, ge=1, le=5,
-                                 description="Likert score 1 (bad) to 5 (good)")]
-
-
-class RatingOut(BaseModel):
-    label_id: str
-    trajectory_id: str
-    task_id: str
-    labeller: str
-    rating: int
-    created_at: str
-
-
-class RerankIn(BaseModel):
-    """Re-rank feedback: the first trajectory in the ranked list better than the top one."""
-
-    model_config = ConfigDict(extra="forbid")
-    task_id: Id
-    shown_id: Id = Field(description="The top-ranked trajectory that was shown")
-    feedback_id: Id = Field(description="The pick; equal to shown_id when none was better")
-
-
-class PairwiseIn(BaseModel):
-    """A side-by-side judgement: is shown_id better than, worse than or about equal to other_id."""
-
-    model_config = ConfigDict(extra="forbid")
-    shown_id: Id
-    other_id: Id
-    preference: Literal["better", "worse", "equal"]
-
-
-class EventOut(BaseModel):
-    event_id: str
-    kind: str
-    task_id: str
-    labeller: str
-    shown_id: str
-    feedback_id: str
-    other_id: str | None
-    preference: str | None
-    created_at: str
-
-
-class SkipIn(BaseModel):
-    """Skip a unit: a trajectory (likert), a task (rerank) or a pair (pairwise)."""
-
-    model_config = ConfigDict(extra="forbid")
-    mode: Literal["likert", "rerank", "pairwise"] = "likert"
-    trajectory_id: Id | None = None
-    task_id: Id | None = None
-    other_id: Id | None = None
 
 
 @dataclass
@@ -267,12 +224,15 @@ def create_app(
 
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
 
-    @app.get("/api/me")
+    @app.get("/api/me", response_model=MeOut, responses=errors())
     async def me(lab: Annotated[Labeller, Depends(who)]) -> dict[str, Any]:
         """Who this token belongs to."""
         return {"name": lab.name, "admin": lab.admin, "can_label": lab.can_label}
 
-    @app.get("/api/next", responses={204: {"description": "Nothing is left for this labeller"}})
+    @app.get("/api/next", response_model=None,
+             responses={200: {"model": NextOut, "description": "The unit, leased to you"},
+                        204: {"description": "Nothing is left for this labeller"},
+                        **errors(403, 422, 503)})
     async def next_unit(
         lab: Annotated[Labeller, Depends(labeller)],
         mode: Literal["likert", "rerank", "pairwise"] = "likert",
@@ -317,8 +277,8 @@ def create_app(
 
     @app.post("/api/ratings", status_code=201, response_model=None,
               responses={201: {"model": RatingOut, "description": "Stored durably"},
-                         404: {"description": "Unknown trajectory"},
-                         409: {"description": "Already rated by you, or it has its ratings"}})
+                         **errors(400, 403, 404, 409, 422, 503, e404="Unknown trajectory",
+                                  e409="Already rated by you, or it has its ratings")})
     async def post_rating(body: RatingIn, lab: Annotated[Labeller, Depends(labeller)]) -> Any:
         """Store a Likert rating; answers once it is durable."""
         c = clip(body.trajectory_id)
@@ -343,8 +303,9 @@ def create_app(
         return {**out, "created_at": iso(row["created_at"])}
 
     @app.post("/api/rerank", status_code=201, response_model=EventOut,
-              responses={404: {"description": "Unknown task or trajectory"},
-                         409: {"description": "Already re-ranked by you"}})
+              responses=errors(400, 403, 404, 409, 422, 503,
+                               e404="Unknown task or trajectory",
+                               e409="Already re-ranked by you, or it has its re-ranks"))
     async def post_rerank(body: RerankIn, lab: Annotated[Labeller, Depends(labeller)]) -> Any:
         """Store re-rank feedback for a task."""
         clips = svc.catalog.tasks.get(body.task_id)
@@ -369,8 +330,8 @@ def create_app(
         return event_out(row)
 
     @app.post("/api/pairwise", status_code=201, response_model=EventOut,
-              responses={404: {"description": "Unknown trajectory"},
-                         409: {"description": "Already compared by you"}})
+              responses=errors(400, 403, 404, 409, 422, 503, e404="Unknown trajectory",
+                               e409="Already compared by you, or it has its comparisons"))
     async def post_pairwise(body: PairwiseIn, lab: Annotated[Labeller, Depends(labeller)]) -> Any:
         """Store a side-by-side preference between two trajectories of the same task."""
         a, b = clip(body.shown_id), clip(body.other_id)
@@ -386,22 +347,17 @@ def create_app(
         await store_judgement(svc.pairwise, pair, lab.name, "feedback", row)
         return event_out(row)
 
-    @app.post("/api/skip", responses={404: {"description": "Unknown unit"}})
+    @app.post("/api/skip", response_model=SkipOut,
+              responses=errors(400, 403, 404, 409, 422, e404="Unknown unit"))
     async def post_skip(body: SkipIn,
                         lab: Annotated[Labeller, Depends(labeller)]) -> dict[str, Any]:
         """Do not offer this trajectory / task / pair to me again."""
-        if body.mode == "likert":
-            if body.trajectory_id is None:
-                raise _fail(422, "skipping in likert mode needs trajectory_id")
+        if isinstance(body, SkipLikert):
             unit: Any = clip(body.trajectory_id).trajectory_id
             assigner = svc.likert
-        elif body.mode == "rerank":
-            if body.task_id is None:
-                raise _fail(422, "skipping in rerank mode needs task_id")
+        elif isinstance(body, SkipRerank):
             unit, assigner = body.task_id, svc.rerank
         else:
-            if body.trajectory_id is None or body.other_id is None:
-                raise _fail(422, "skipping in pairwise mode needs trajectory_id and other_id")
             unit = svc.pair_of.get(frozenset((body.trajectory_id, body.other_id)))
             if unit is None:
                 raise _fail(404, "no such pair of trajectories of one task")
@@ -412,7 +368,7 @@ def create_app(
             raise _fail(exc.status, str(exc)) from None
         return {"skipped": True, "mode": body.mode}
 
-    @app.get("/api/stats", responses={403: {"description": "Not an admin token"}})
+    @app.get("/api/stats", responses=errors(403, 503, e403="Not an admin token"))
     def stats(lab: Annotated[Labeller, Depends(admin)]) -> dict[str, Any]:
         """Counts per labeller and source, each labeller's progress, and ordinal alpha."""
         out = label_stats(svc.store.read("labels"), svc.store.read("feedback"))
@@ -454,4 +410,4 @@ def create_app(
 
 
 __all__ = ["EventOut", "PairwiseIn", "RatingIn", "RatingOut", "RerankIn", "Service", "SkipIn",
-           "create_app"]
+           "create_app"]  # the models are re-exported from coactive.labeling.service.models

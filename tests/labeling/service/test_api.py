@@ -181,6 +181,56 @@ def test_skip_is_not_offered_again(dataset, tokens):
     assert labels(dataset).num_rows == 0
 
 
+@pytest.mark.parametrize(
+    ("body", "field"),
+    [({}, "trajectory_id"), ({"mode": "likert"}, "trajectory_id"),
+     ({"mode": "rerank"}, "task_id"), ({"mode": "pairwise", "trajectory_id": "x"}, "other_id"),
+     ({"mode": "sideways", "trajectory_id": "x"}, "mode must be")],
+)
+def test_a_skip_without_the_ids_of_its_mode_is_a_schema_error(dataset, tokens, body, field):
+    # the schema says which ids each mode needs, and the refusal is pydantic's list of errors,
+    # as /openapi.json documents for 422
+    with client(dataset) as c:
+        r = c.post("/api/skip", json=body, headers=bearer(tokens["alice"]))
+        assert r.status_code == 422, r.text
+        detail = r.json()["detail"]
+        assert isinstance(detail, list) and field in str(detail)
+
+
+def test_skip_keeps_accepting_the_ids_of_other_modes(dataset, tokens, task_ids):
+    task = next(iter(task_ids))
+    with client(dataset) as c:
+        h = bearer(tokens["alice"])
+        r = c.post("/api/skip", json={"mode": "rerank", "task_id": task,
+                                      "trajectory_id": task_ids[task][0]}, headers=h)
+        assert r.status_code == 200 and r.json() == {"skipped": True, "mode": "rerank"}
+        r = c.post("/api/skip", json={"trajectory_id": task_ids[task][0]}, headers=h)
+        assert r.status_code == 200 and r.json() == {"skipped": True, "mode": "likert"}
+
+
+def test_a_rating_written_as_a_whole_float_is_that_integer(dataset, tokens, task_ids):
+    # JSON Schema's "integer" includes 2.0, so the schema allows it and the server must too
+    tid = next(iter(task_ids.values()))[0]
+    with client(dataset) as c:
+        r = c.post("/api/ratings", json={"trajectory_id": tid, "rating": 2.0},
+                   headers=bearer(tokens["alice"]))
+        assert r.status_code == 201, r.text
+        assert r.json()["rating"] == 2
+    assert labels(dataset).column("rating").to_pylist() == [2]
+
+
+def test_every_operation_documents_401_and_bodies_document_400(dataset):
+    with client(dataset) as c:
+        doc = c.get("/openapi.json").json()
+    for path, ops in doc["paths"].items():
+        for method, op in ops.items():
+            assert "401" in op["responses"], (method, path)
+            if "requestBody" in op:
+                assert {"400", "422"} <= set(op["responses"]), (method, path)
+                assert op["responses"]["422"]["content"]["application/json"]["schema"] == {
+                    "$ref": "#/components/schemas/InvalidOut"}, (method, path)
+
+
 def test_rerank_and_pairwise_become_feedback_events(dataset, tokens, task_ids):
     h = bearer(tokens["bob"])
     with client(dataset) as c:
