@@ -16,6 +16,10 @@ TOKEN`` and labels are attributed to the token's labeller, never to anything the
   "task_id"}`` or ``{"mode": "pairwise", "trajectory_id", "other_id"}``: do not offer this unit
   to me again.
 - ``GET /api/stats``: admin only; counts per labeller and source, progress, agreement.
+- ``GET /api/scene?trajectory_id=...``: one trajectory's scene for the 3D view
+  (:mod:`.scene`): the world, the video's camera, and per time step the arm's joint angles and
+  the item's pose. ``GET /robot/baxter.urdf`` and ``/robot/meshes/NAME``: Baxter's decimated
+  model for the browser (public, no token; only the files the URDF names).
 - ``GET /media/{path}?sig=...``: the videos. A ``<video>`` element cannot send a header, so
   the API hands out URLs signed with a per-process secret; the path is also resolved and must
   stay inside the dataset directory (no ``..``, no absolute paths, no symlinks out).
@@ -45,7 +49,7 @@ from fastapi.responses import FileResponse, JSONResponse, Response
 from fastapi.security import HTTPBearer
 from fastapi.staticfiles import StaticFiles
 
-from coactive.errors import ConfigError, DatasetError
+from coactive.errors import CoactiveError, ConfigError, DatasetError, UnknownTaskError
 from coactive.labeling.service.agreement import label_stats
 from coactive.labeling.service.assign import Assigner, AssignmentError
 from coactive.labeling.service.auth import Labeller, Registry
@@ -58,11 +62,19 @@ from coactive.labeling.service.models import (
     RatingIn,
     RatingOut,
     RerankIn,
+    SceneOut,
     SkipIn,
     SkipLikert,
     SkipOut,
     SkipRerank,
     errors,
+)
+from coactive.labeling.service.scene import (
+    MESH_URL,
+    ROBOT_URL,
+    RobotModels,
+    TrajectoryCache,
+    scene_description,
 )
 from coactive.labeling.service.store import LabelStore, iso, utc_now_us
 
@@ -81,6 +93,8 @@ class Service:
     rerank: Assigner
     pairwise: Assigner
     pair_of: dict[frozenset, tuple[str, str]]
+    robot: RobotModels
+    trajectories: TrajectoryCache
     secret: bytes = field(default_factory=lambda: secrets.token_bytes(32))
     id_prefix: str = field(default_factory=lambda: secrets.token_hex(8))
     counter: itertools.count = field(default_factory=itertools.count)
@@ -136,10 +150,13 @@ def create_app(
     flush_rows: int = 5000,
     flush_interval_s: float = 5.0,
     compact_parts: int = 32,
+    robot_urdf: str | os.PathLike[str] | None = None,
 ) -> FastAPI:
     """The service for the dataset in ``dataset_dir``. ``ratings_per_trajectory`` is the
     number of distinct labellers wanted per unit (trajectory, task or pair). The label store
-    opens (replaying what a crash left) when the app starts, before it serves requests."""
+    opens (replaying what a crash left) when the app starts, before it serves requests.
+    ``robot_urdf`` is the render-only URDF the 3D scene shows (default: coactive's decimated
+    :func:`~coactive.simulation.meshes.visual_urdf`, built on first request)."""
     dataset_dir = Path(dataset_dir)
     if ratings_per_trajectory < 1:
         raise ConfigError(f"ratings per trajectory must be >= 1, got {ratings_per_trajectory}")
@@ -157,6 +174,8 @@ def create_app(
                         ratings_per_trajectory, lease_seconds=lease_seconds),
         pairwise=Assigner(pairs, ratings_per_trajectory, lease_seconds=lease_seconds),
         pair_of={frozenset(p): p for p in pairs},
+        robot=RobotModels(None if robot_urdf is None else Path(robot_urdf)),
+        trajectories=TrajectoryCache(dataset_dir),
     )
 
     @asynccontextmanager
@@ -385,6 +404,51 @@ def create_app(
                           "ratings_per_trajectory": svc.likert.k,
                           "trajectories": len(svc.catalog.by_id)}
         return out
+
+    @app.get("/api/scene", response_model=SceneOut,
+             responses=errors(403, 404, 422, 503,
+                              e404="Unknown trajectory, or no joint angles of it here"))
+    def scene(lab: Annotated[Labeller, Depends(labeller)],
+              trajectory_id: Annotated[str, Query(min_length=1, max_length=256)]) -> Any:
+        """One trajectory's scene for the 3D view: the counter, objects, person and item, the
+        video's camera, and per time step the arm's joint angles and the item's pose (world
+        frame: x forward, y left, z up, metres; quaternions w, x, y, z)."""
+        from coactive.simulation.catalogue import get_task
+
+        c = svc.catalog.by_id.get(trajectory_id)
+        task_id = c.task_id if c is not None else trajectory_id.rpartition("/")[0]
+        if task_id not in svc.catalog.tasks:  # a task id names a part file: known ones only
+            raise _fail(404, f"unknown trajectory {trajectory_id!r}: no task of it in this "
+                             "dataset")
+        try:
+            task = get_task(task_id)
+        except UnknownTaskError:
+            raise _fail(404, f"task {task_id!r} is not in this version's catalogue") from None
+        traj = svc.trajectories.get(task_id, trajectory_id)
+        if traj is None:
+            raise _fail(404, f"this dataset has no joint angles of trajectory "
+                             f"{trajectory_id!r} (its trajectories table lacks it)")
+        return scene_description(task, traj)
+
+    def robot_model() -> Any:
+        try:
+            return svc.robot.get()
+        except CoactiveError as exc:
+            raise _fail(503, f"the robot model is not available: {exc}") from None
+
+    # Baxter's model for the browser: public data (no token), read-only, from an allow-list.
+    @app.get(ROBOT_URL, include_in_schema=False)
+    def robot_urdf_file() -> Response:
+        return Response(robot_model().urdf, media_type="application/xml",
+                        headers={"Cache-Control": "public, max-age=3600"})
+
+    @app.get(MESH_URL + "{name}", include_in_schema=False)
+    def robot_mesh(name: str) -> FileResponse:
+        path = robot_model().meshes.get(name)  # looked up, never joined to a path
+        if path is None:
+            raise _fail(404, f"no robot mesh {name!r}")
+        return FileResponse(path, media_type="model/gltf-binary",
+                            headers={"Cache-Control": "public, max-age=3600"})
 
     @app.get("/media/{path:path}", include_in_schema=False)
     def media(path: str, request: Request, sig: Annotated[str, Query(max_length=64)] = "") -> Any:

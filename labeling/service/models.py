@@ -197,6 +197,87 @@ class NextPairwise(_TaskContext):
 NextOut = Annotated[NextLikert | NextRerank | NextPairwise, Field(discriminator="mode")]
 
 
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Quat = Annotated[list[float], Field(min_length=4, max_length=4, description="w, x, y, z")]
+
+
+class ShapeOut(BaseModel):
+    kind: Literal["box", "cylinder", "sphere", "capsule"]
+    size: list[float] = Field(description="box: full extents; cylinder: radius, height; "
+                                          "sphere: radius; capsule: radius, straight length "
+                                          "(cylinders and capsules along local z)")
+
+
+class PlacedOut(BaseModel):
+    name: str
+    shape: ShapeOut
+    position: Vec3 = Field(description="Centre, world frame, metres")
+    orientation: Quat
+    color: list[float] = Field(description="RGB in [0, 1], as rendered")
+
+
+class CounterOut(PlacedOut):
+    top_z: float
+
+
+class ObjectOut(PlacedOut):
+    attributes: list[str]
+
+
+class PersonOut(BaseModel):
+    position: Vec3 = Field(description="On the floor between the feet")
+    height: float
+    parts: list[PlacedOut] = Field(description="legs, torso, head: the capsules the planner "
+                                               "keeps clear of")
+
+
+class ItemOut(BaseModel):
+    name: str
+    shape: ShapeOut
+    attributes: list[str]
+    color: list[float]
+
+
+class PoseOut(BaseModel):
+    position: Vec3
+    orientation: Quat
+
+
+class CameraOut(BaseModel):
+    position: Vec3
+    look_at: Vec3
+    fovy_deg: float
+
+
+class RobotOut(BaseModel):
+    urdf: str = Field(description="URL of the browser's URDF (no token needed)")
+    arm: Literal["left", "right"]
+    joints: list[str] = Field(description="The 7 joints of joint_angles, in order")
+    fixed_joints: dict[str, float] = Field(description="Every other joint, held still")
+
+
+class SceneOut(BaseModel):
+    """One trajectory's scene, in coactive's world frame (x forward, y left, z up, metres;
+    quaternions w, x, y, z): the world, the item, and per time step the arm and item."""
+
+    trajectory_id: str
+    task_id: str
+    description: str
+    frame: str
+    floor_z: float
+    counter: CounterOut
+    objects: list[ObjectOut]
+    person: PersonOut | None
+    item: ItemOut
+    goal: PoseOut = Field(description="Where the item is put down")
+    camera: CameraOut = Field(description="The video's camera")
+    robot: RobotOut
+    times: list[float] = Field(description="Seconds from the start, one per time step")
+    joint_angles: list[list[float]] = Field(description="Per time step, radians (robot.joints)")
+    item_positions: list[Vec3]
+    item_orientations: list[Quat]
+
+
 class ErrorOut(BaseModel):
     """Why a request was refused."""
 
@@ -246,7 +327,9 @@ def errors(*codes: int, **described: str) -> dict[int | str, dict[str, Any]]:
     return out
 
 
-__all__ = ["ClipOut", "ErrorOut", "EventOut", "FieldError", "Id", "InvalidOut", "MeOut",
-           "NextLikert", "NextOut", "NextPairwise", "NextRerank", "ObjectInfo", "PairwiseIn",
-           "Progress", "RatingIn", "RatingOut", "RerankIn", "SkipIn", "SkipLikert", "SkipOut",
-           "SkipPairwise", "SkipRerank", "errors"]
+__all__ = ["CameraOut", "ClipOut", "CounterOut", "ErrorOut", "EventOut", "FieldError", "Id",
+           "InvalidOut", "ItemOut", "MeOut", "NextLikert", "NextOut", "NextPairwise",
+           "NextRerank", "ObjectInfo", "ObjectOut", "PairwiseIn", "PersonOut", "PlacedOut",
+           "PoseOut", "Progress", "Quat", "RatingIn", "RatingOut", "RerankIn", "RobotOut",
+           "SceneOut", "ShapeOut", "SkipIn", "SkipLikert", "SkipOut", "SkipPairwise",
+           "SkipRerank", "Vec3", "errors"]

@@ -124,3 +124,27 @@ class ServerProcess:
     def __exit__(self, *exc: object) -> None:
         if self.proc is not None and self.proc.poll() is None:
             self.stop()
+
+
+def build_scene_dataset(root: Path, task_ids: tuple[str, ...] = ("h01-knife",), per_task: int = 2,
+                        seed: int = 7) -> tuple[Path, dict[str, list[str]]]:
+    """A dataset with real planned trajectories (OMPL, as ``coactive generate`` plans them)
+    and a small webm per trajectory: what the 3D scene reads. Returns (dir, {task_id: ids})."""
+    from coactive.simulation.catalogue import get_task
+    from coactive.simulation.planner import sample_candidates
+
+    ds = Dataset.create(root)
+    out: dict[str, list[str]] = {}
+    for task_id in task_ids:
+        trajs = sample_candidates(get_task(task_id), per_task, seed)
+        ds.write_trajectories(task_id, trajs)
+        rows = []
+        for i, t in enumerate(trajs):
+            rel = f"videos/{task_id}/{i}.webm"
+            make_webm(root / rel)
+            rows.append({"trajectory_id": t.trajectory_id, "task_id": task_id, "video_path": rel,
+                         "width": 64, "height": 48, "fps": 10.0, "frame_count": 20,
+                         "codec": "vp9"})
+        ds.write_renders(task_id, rows)
+        out[task_id] = [t.trajectory_id for t in trajs]
+    return root, out

@@ -95,3 +95,50 @@ def test_rate_with_a_key_and_rerank_in_chromium(dataset, tokens, task_ids, tmp_p
         "alice", first, task_ids[first_task][1])
     assert left.split("?")[0].endswith("videos/" + first_task + "/0.webm")
     assert pick == task_ids[first_task][2]  # the second pick button is rank 3
+
+
+def test_nothing_sits_under_the_footer_at_1280x900(dataset, tokens, tmp_path):
+    """The footer takes its own room below the scrolling page: at 1280x900 the rating view,
+    its "Keys:" line included, is in view above it, and in every mode no content can scroll
+    under it."""
+    from playwright.sync_api import sync_playwright
+
+    server = ServerProcess(dataset).start()
+    try:
+        with sync_playwright() as p:
+            browser = launch(p)
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.goto(server.url + "/")
+            page.evaluate(f"localStorage.setItem('coactive.token', {tokens['alice']!r})")
+            page.goto(server.url + "/")
+            page.wait_for_selector("#view-likert:not(.hidden) .hint")
+            page.wait_for_function("document.getElementById('likert-video').readyState >= 1")
+            geometry = """(() => {
+                const r = (s) => document.querySelector(s).getBoundingClientRect();
+                const f = r('footer'), pg = r('.page'), hint = r('#view-likert .hint');
+                const at = document.elementFromPoint(hint.left + 5, (hint.top + hint.bottom) / 2);
+                return {footer_top: f.top, footer_bottom: f.bottom, page_bottom: pg.bottom,
+                        hint_bottom: hint.bottom, hint_seen: !!at.closest('#view-likert .hint'),
+                        position: getComputedStyle(document.querySelector('footer')).position,
+                        inner: innerHeight};
+            })()"""
+            g = page.evaluate(geometry)
+            assert g["position"] == "static", g
+            assert g["page_bottom"] <= g["footer_top"] + 0.5, g  # the scroll area ends above it
+            assert g["footer_bottom"] <= g["inner"] + 0.5, g
+            assert g["hint_bottom"] <= g["page_bottom"] and g["hint_seen"], g
+            page.screenshot(path=str(tmp_path / "footer.png"))
+            for mode in ("rerank", "pairwise"):
+                page.click(f"button.mode[data-mode={mode}]")
+                page.wait_for_selector(f"#view-{mode}:not(.hidden)")
+                g = page.evaluate(geometry.replace("#view-likert .hint", "footer"))
+                assert g["page_bottom"] <= g["footer_top"] + 0.5, (mode, g)
+                # scrolled to the end, the page's last content is above the footer too
+                page.evaluate("document.querySelector('.page').scrollTo(0, 1e6)")
+                last = page.evaluate(f"document.querySelector('#view-{mode} .row')"
+                                     ".getBoundingClientRect().bottom")
+                assert last <= g["footer_top"], (mode, last, g)
+            browser.close()
+    finally:
+        if server.proc.poll() is None:
+            server.stop()

@@ -14,7 +14,7 @@ from coactive.labeling.service.auth import add_labeller
 from tests.labeling.service._util import ServerProcess, build_dataset
 
 OPERATIONS = ["GET /api/me", "GET /api/next", "POST /api/ratings", "POST /api/rerank",
-              "POST /api/pairwise", "POST /api/skip", "GET /api/stats"]
+              "POST /api/pairwise", "POST /api/skip", "GET /api/stats", "GET /api/scene"]
 ALLOWED = {200, 201, 204, 400, 401, 403, 404, 405, 409, 415, 422}
 
 

@@ -47,6 +47,6 @@ def test_schemathesis_cli_with_every_check_finds_no_failure(served, who, tmp_pat
     assert proc.returncode == 0, out[-6000:]
     assert "failure" not in summary and "error" not in summary, out[-6000:]
     tested = re.search(r"Tested: (\d+)", out)
-    assert tested and int(tested.group(1)) >= 7, out[-3000:]
+    assert tested and int(tested.group(1)) >= 8, out[-3000:]
     generated = re.search(r"(\d+) generated, (\d+) passed", out)
     assert generated and int(generated.group(1)) > 100, out[-3000:]
