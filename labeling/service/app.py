@@ -251,7 +251,7 @@ def create_app(
     @app.get("/api/next", response_model=None,
              responses={200: {"model": NextOut, "description": "The unit, leased to you"},
                         204: {"description": "Nothing is left for this labeller"},
-                        **errors(403, 422, 503)})
+                        **errors(403, 422)})
     async def next_unit(
         lab: Annotated[Labeller, Depends(labeller)],
         mode: Literal["likert", "rerank", "pairwise"] = "likert",

@@ -35,6 +35,11 @@ def served(tmp_path_factory):
     root, ids = build_scene_dataset(tmp_path_factory.mktemp("scene") / "ds", ("h01-knife",))
     assert TRAJ in ids["h01-knife"]
     token = add_labeller(root, "alice")
+    # Baxter's decimated meshes are built once per machine (coactive's cache) on first use:
+    # here, not inside the page's load time
+    from coactive.simulation.meshes import visual_urdf
+
+    visual_urdf(decimate=True)
     srv = ServerProcess(root).start()
     yield srv, token
     srv.stop()
