@@ -50,3 +50,17 @@ def table1_run(tiny_dataset, tmp_path_factory):
     run = tmp_path_factory.mktemp("runs") / "table1"
     run_study(load_config("table1", overrides=SMALL_TABLE1), tiny_dataset, run)
     return run
+
+
+def run_in_process(config, dataset_dir, run):
+    """``run_study(config, dataset_dir, run, workers=-1, record=False)``: in this process, no
+    recording. Run-time settings are keywords of run_study; where this tree still holds them
+    as StudyConfig fields (before the study package split), they are set there instead."""
+    import dataclasses
+    import inspect
+
+    from coactive.reports.study import run_study
+
+    if "workers" in inspect.signature(run_study).parameters:
+        return run_study(config, dataset_dir, run, workers=-1, record=False)
+    return run_study(dataclasses.replace(config, workers=-1, record=False), dataset_dir, run)
