@@ -21,6 +21,31 @@ from coactive.reports.report import (
 )
 from coactive.reports.study import read_cells, read_rounds
 
+# Jain, Wojcik, Joachims and Saxena, "Learning Trajectory Preferences for Manipulators via
+# Iterative Improvement", NIPS 2013, Table 1 ("Comparison of different algorithms and study of
+# features in untrained setting": average nDCG@1 (nDCG@3) over 20 rounds of feedback), copied
+# by hand from the paper's source (paper/trajectory-preferences-nips2013.tex, tab:algostudy),
+# independently of reports.report. Columns: manipulation, environment and human centric, mean.
+PAPER = {
+    "geometric": "0.46 (0.48) | 0.45 (0.39) | 0.31 (0.30) | 0.40 (0.39)",
+    "manual": "0.61 (0.62) | 0.77 (0.77) | 0.33 (0.31) | 0.57 (0.57)",
+    "tpp:object-object": "0.68 (0.68) | 0.80 (0.79) | 0.79 (0.73) | 0.76 (0.74)",
+    "tpp:robot-arm": "0.82 (0.77) | 0.78 (0.72) | 0.80 (0.69) | 0.80 (0.73)",
+    "tpp:object-trajectory": "0.85 (0.81) | 0.88 (0.84) | 0.85 (0.72) | 0.86 (0.79)",
+    "tpp:object-environment": "0.70 (0.69) | 0.75 (0.74) | 0.81 (0.65) | 0.75 (0.69)",
+    "tpp": "0.88 (0.84) | 0.90 (0.85) | 0.90 (0.80) | 0.89 (0.83)",
+    "mmp-online": "0.47 (0.50) | 0.54 (0.56) | 0.33 (0.30) | 0.45 (0.46)",
+}
+
+
+def test_paper_table1_is_the_papers():
+    """reports.report's copy of the paper's Table 1 against the one written out above."""
+    assert set(PAPER_TABLE1) == set(PAPER)
+    for alg, row in PAPER.items():
+        cells = [tuple(float(x) for x in c.replace("(", " ").replace(")", " ").split())
+                 for c in row.split("|")]
+        assert PAPER_TABLE1[alg] == tuple(cells), alg
+
 
 @pytest.fixture(scope="module")
 def report(table1_run):
@@ -59,8 +84,7 @@ def test_table1_holds_the_numbers_in_rounds(report, table1_run):
         expect.append(f"{mean['ndcg1'].mean():.2f} ({mean['ndcg3'].mean():.2f})")
         row = _row(md, ROW_LABELS[alg])
         assert row[1:5] == expect, alg
-        paper = PAPER_TABLE1[alg]
-        assert row[5:9] == [f"{p[0]:.2f} ({p[1]:.2f})" for p in paper]
+        assert row[5:9] == [c.strip() for c in PAPER[alg].split("|")], alg
 
 
 def test_verdicts_match_the_numbers(report, table1_run):
