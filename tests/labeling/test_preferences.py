@@ -18,6 +18,7 @@ from coactive.labeling.preferences import (
     make_user,
 )
 from coactive.simulation.catalogue import BASE_TASKS
+from coactive.simulation.feature_layout import PHI_DIM
 from coactive.simulation.trajectory import Trajectory
 
 TASKS = {t.task_id: t for t in BASE_TASKS}
@@ -218,27 +219,65 @@ def sim_sets():
     return _sim_sets()
 
 
-@pytest.mark.sim
-def test_expert_is_not_linear_in_phi(sim_sets):
-    """The benchmark is not circular: a linear fit of the expert's scores on phi, pooled over
-    4 tasks x 20 sampled candidates (scores standardised per task, as ratings are relative to
-    the task), explains at most 90% of the variance out of sample (5-fold CV, ridge fit)."""
+PER_TASK_LINEARITY = 140
+"""Candidates per base task for the linearity test: 16 x 140 = 2240, over ten per dimension."""
+
+
+@pytest.fixture(scope="module")
+def many_sets():
+    """Hand-made trajectories of every base task (random humps, detours, tilts, wiggles and
+    joint paths: :func:`synthetic_candidate_set`) with the project's real features."""
+    from coactive.simulation.features import featurize
+
+    rng = np.random.default_rng(0)
+    out = []
+    for task in BASE_TASKS:
+        cs = synthetic_candidate_set(task, PER_TASK_LINEARITY, rng)
+        fs = featurize(task, cs.trajectories)
+        out.append(CandidateSet(task=task, trajectory_ids=tuple(fs.trajectory_ids), phi=fs.phi,
+                                trajectories=cs.trajectories))
+    return out
+
+
+def linear_fit_r2(model, sets) -> float:
+    """Out-of-sample R^2 (5-fold CV) of a ridge fit of s* on phi, pooled over the sets, with
+    phi and s* centred per task (a task's offset is not a preference: ratings are relative to
+    the task) and each phi dimension scaled to unit spread. An exactly linear user scores 1."""
     from sklearn.linear_model import RidgeCV
     from sklearn.model_selection import KFold, cross_val_predict
+    from threadpoolctl import threadpool_limits
 
+    x = np.concatenate([cs.phi - cs.phi.mean(axis=0) for cs in sets])
+    y = np.concatenate([(s := model.score(cs)) - s.mean() for cs in sets])
+    sd = x.std(axis=0)
+    x, y = x / np.where(sd > 1e-9, sd, 1.0), y / y.std()
+    # one BLAS thread: on a loaded two-core machine OpenBLAS's threads made this 10x slower
+    with threadpool_limits(1):
+        pred = cross_val_predict(RidgeCV(alphas=np.logspace(-4, 3, 15)), x, y,
+                                 cv=KFold(5, shuffle=True, random_state=0))
+    return float(1 - np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2))
+
+
+LINEARITY_LIMIT = 0.9
+
+
+@pytest.mark.sim
+def test_expert_is_not_linear_in_phi(many_sets):
+    """The benchmark is not circular: a linear fit of the expert's scores on phi, over 16 tasks
+    x 140 trajectories (10 samples per dimension of phi), explains at most 90% of their variance
+    out of sample, while the same fit of an exactly linear user (the positive control) explains
+    more than that. Measured: the expert personas 0.65 (default), 0.68 (cautious), 0.77
+    (smooth); the linear user 1.000 for seeds 0-4. (Scores standardised per task instead of
+    centred would push even the linear user below 0.9 for some seeds: its per-task scale is not
+    linear in phi.)"""
+    n = sum(cs.n for cs in many_sets)
+    assert n >= 10 * PHI_DIM
+    for seed in (0, 2):
+        r2 = linear_fit_r2(LinearUser(seed=seed), many_sets)
+        assert r2 > LINEARITY_LIMIT, ("the linear control", seed, r2)
     for persona in ("default", "cautious", "smooth"):
-        e = ExpertUser(persona)
-        x, y = [], []
-        for cs in sim_sets:
-            s = e.score(cs)
-            x.append(cs.phi)
-            y.append((s - s.mean()) / (s.std() + 1e-12))
-        x, y = np.concatenate(x), np.concatenate(y)
-        pred = cross_val_predict(
-            RidgeCV(alphas=np.logspace(-4, 3, 15)), x, y, cv=KFold(5, shuffle=True, random_state=0)
-        )
-        r2 = 1 - np.sum((y - pred) ** 2) / np.sum((y - y.mean()) ** 2)
-        assert r2 < 0.9, (persona, r2)
+        r2 = linear_fit_r2(ExpertUser(persona), many_sets)
+        assert r2 < LINEARITY_LIMIT, (persona, r2)
 
 
 @pytest.mark.sim
