@@ -1,7 +1,12 @@
 """The durable label store of the labelling service.
 
 What a labeller submits is acknowledged only once it is on disk, and the dataset's ``labels``
-and ``feedback`` tables stay readable by ``pyarrow.dataset`` at every moment. The design:
+and ``feedback`` tables stay readable at every moment: :meth:`LabelStore.read` (in the service)
+and :func:`read_snapshot` (from another process) return every row acknowledged before the call,
+each once. A plain ``pyarrow.dataset`` reader of the part files never sees a partial file and
+never loses a row it has seen, but it sees the parts as they are: a row twice while a
+compaction finishes, and, if a compaction removes a part between its listing and its reading,
+a ``FileNotFoundError`` naming a merged part (list again). The design:
 
 - **Write-ahead log with group commit.** Requests hand their row to one writer thread. The
   writer takes everything that queued up while the previous fsync ran, appends it to the
@@ -417,11 +422,14 @@ class LabelStore:
 
 def read_snapshot(dataset_dir: str | os.PathLike[str], table: str) -> pa.Table:
     """``table`` of a dataset as a running (or crashed) service would see it: the part files
-    plus the rows still in the service's log, read without changing anything."""
+    plus the rows still in the service's log, read without changing anything; every row
+    acknowledged before the call, each once."""
     if table not in TABLES:
         raise ConfigError(f"table must be one of {TABLES}, got {table!r}")
     directory = Path(dataset_dir)
-    on_disk = read_table(directory / table, table)
+    # The log first, then the parts: a row acknowledged before this call is in a segment or
+    # already in a part, and a segment is deleted only after its part is written, so a
+    # segment that vanishes while we read the log has its rows in the parts read below.
     wal_dir = directory / ".service" / "wal"
     rows: list[dict[str, Any]] = []
     if wal_dir.is_dir():
@@ -430,9 +438,23 @@ def read_snapshot(dataset_dir: str | os.PathLike[str], table: str) -> pa.Table:
                 try:
                     rows.extend(r for t, r in LabelStore._read_segment(p) if t == table)
                 except FileNotFoundError:  # flushed meanwhile: its rows are in a part now
-                    on_disk = read_table(directory / table, table)
+                    pass
+    on_disk = _read_parts(directory / table, table)
     out = pa.concat_tables([on_disk, rows_to_table(rows, table)]) if rows else on_disk
     return _unique_rows(out, ID_COLUMN[table])
+
+
+def _read_parts(directory: Path, table: str, attempts: int = 50) -> pa.Table:
+    """Every part file of ``table``, listed again when a compaction removed one between the
+    listing and the reading (its rows are in the merged part, which is written first)."""
+    for _ in range(attempts):
+        files = part_files(directory)
+        try:
+            return read_table(directory, table, files=files)
+        except (OSError, DatasetError):
+            if all(f.exists() for f in files):
+                raise
+    raise DatasetError(f"{directory}: the part files kept changing during {attempts} reads")
 
 
 def _unique_rows(table: pa.Table, id_column: str) -> pa.Table:

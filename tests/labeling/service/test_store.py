@@ -3,6 +3,7 @@ compaction, and a table that pyarrow.dataset can read at every moment."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import threading
 import uuid
@@ -41,7 +42,6 @@ def test_rows_acknowledged_are_in_parts_after_close(dataset):
         for f in futs:
             f.result(timeout=10)
         st.submit("feedback", event(0)).result(timeout=10)
-        assert st.batches < len(rows) + 1  # concurrent submissions shared fsyncs
     assert sorted(ids(dataset)) == sorted(r["label_id"] for r in rows)
     assert len(ids(dataset, "feedback")) == 1
     assert not list((dataset / ".service" / "wal").glob("*.wal"))
@@ -136,36 +136,134 @@ def test_half_finished_compaction_is_repaired_at_start(dataset, tmp_path):
     assert sorted(ids(dataset)) == sorted(acked)  # ...and start-up removes them
 
 
+def test_concurrent_submissions_share_fsyncs(dataset, monkeypatch):
+    """Group commit: eight clients, each waiting for its row before sending the next, with an
+    fsync that takes 10 ms; the rows that queue during one fsync share the next. Measured:
+    about 30-60 batches for the 200 rows; one fsync per row would be 200."""
+    import os as _os
+    import time as _time
+
+    from coactive.labeling.service import store as store_mod
+
+    real = _os.fsync
+
+    def slow(fd):
+        _time.sleep(0.01)
+        return real(fd)
+
+    monkeypatch.setattr(store_mod.os, "fsync", slow)
+    acked: list[str] = []
+    with LabelStore(dataset, flush_interval_s=60) as st:
+        def client(k: int) -> None:
+            for i in range(25):
+                acked.append(st.submit("labels", label(100 * k + i)).result(timeout=30)
+                             ["label_id"])
+
+        threads = [threading.Thread(target=client, args=(k,)) for k in range(8)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+        assert st.rows_written == 200
+        assert st.batches <= 100, f"{st.batches} fsyncs for 200 rows: little sharing"
+    assert sorted(ids(dataset)) == sorted(acked)
+
+
+_PART_RE = re.compile(r"part-human-(?:s(\d{8})|c(\d{8})-(\d{8}))\.parquet")
+
+
+def _segments(name: str) -> tuple[int, int] | None:
+    """(first, last) log segment a service part file holds, from its name."""
+    m = _PART_RE.search(name)
+    if not m:
+        return None
+    return (int(m[1]), int(m[1])) if m[1] else (int(m[2]), int(m[3]))
+
+
 def test_table_is_readable_at_every_moment_under_writes(dataset):
+    """Four clients write 400 rows one at a time while parts are flushed and compacted
+    continually, and three readers read all along:
+
+    - the service's own reader (:meth:`LabelStore.read`) and another process's
+      (:func:`read_snapshot`): every read succeeds (no FileNotFoundError or anything else),
+      has unique ids and holds every row acknowledged before the read began;
+    - a plain ``pyarrow.dataset`` reader of the part files: never an error but for a part
+      removed by a compaction between its listing and its reading (the store's docstring: the
+      part's segment is covered by a merged part), and never loses a row it has seen."""
     st = LabelStore(dataset, flush_rows=5, flush_interval_s=0.05, compact_parts=3).open()
     stop = threading.Event()
-    errors: list[BaseException] = []
-    reads = [0]
+    lock = threading.Lock()
+    acked: set[str] = set()
+    errors: list[str] = []
+    reads = {"store": 0, "snapshot": 0, "raw": 0, "raw-relisted": 0}
 
-    def reader():
+    def consistent(name: str, read) -> None:
+        while not stop.is_set():
+            with lock:
+                before = set(acked)
+            try:
+                got = read().column("label_id").to_pylist()
+            except BaseException as exc:  # noqa: BLE001 (FileNotFoundError included)
+                errors.append(f"{name}: {exc!r}")
+                return
+            reads[name] += 1
+            if len(set(got)) != len(got):
+                errors.append(f"{name}: a read holds a row twice")
+                return
+            if missing := before - set(got):
+                errors.append(f"{name}: {len(missing)} acknowledged rows missing from a read")
+                return
+
+    def raw() -> None:
+        seen: set[str] = set()
         while not stop.is_set():
             try:
                 t = pads.dataset(dataset / "labels").to_table()
-                assert t.num_rows >= 0
-                reads[0] += 1
-            except FileNotFoundError:
-                # a file listed just before compaction removed it: retrying sees the new one
+            except FileNotFoundError as exc:
+                gone = _segments(str(exc))
+                now = [_segments(p.name) for p in (dataset / "labels").glob("part-human-c*")]
+                if gone is None or not any(r != gone and r[0] <= gone[0] and gone[1] <= r[1]
+                                           for r in now):
+                    errors.append(f"raw: {exc!r} for a part no merged part covers")
+                    return
+                reads["raw-relisted"] += 1
                 continue
             except BaseException as exc:  # noqa: BLE001
-                errors.append(exc)
+                errors.append(f"raw: {exc!r}")
                 return
+            got = set(t.column("label_id").to_pylist()) if t.num_columns else set()
+            if lost := seen - got:
+                errors.append(f"raw: {len(lost)} rows seen before are gone")
+                return
+            seen = got
+            reads["raw"] += 1
 
-    th = threading.Thread(target=reader)
-    th.start()
+    def client(k: int) -> None:
+        for i in range(100):
+            row = st.submit("labels", label(100 * k + i)).result(timeout=30)
+            with lock:
+                acked.add(row["label_id"])
+
+    readers = [threading.Thread(target=consistent, args=("store", lambda: st.read("labels"))),
+               threading.Thread(target=consistent,
+                                args=("snapshot", lambda: read_snapshot(dataset, "labels"))),
+               threading.Thread(target=raw)]
+    for th in readers:
+        th.start()
     try:
-        futs = [st.submit("labels", label(i)) for i in range(400)]
-        acked = [f.result(timeout=30)["label_id"] for f in futs]
+        clients = [threading.Thread(target=client, args=(k,)) for k in range(4)]
+        for th in clients:
+            th.start()
+        for th in clients:
+            th.join()
     finally:
         stop.set()
-        th.join()
+        for th in readers:
+            th.join()
         st.close()
-    assert not errors, errors[0]
-    assert reads[0] > 3
+    assert not errors, errors
+    assert min(reads["store"], reads["snapshot"], reads["raw"]) > 3, reads
+    assert len(acked) == 400 and st.batches > 20  # many segments, so many compactions
     assert sorted(ids(dataset)) == sorted(acked)
 
 
