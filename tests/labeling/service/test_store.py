@@ -139,7 +139,8 @@ def test_half_finished_compaction_is_repaired_at_start(dataset, tmp_path):
 def test_concurrent_submissions_share_fsyncs(dataset, monkeypatch):
     """Group commit: eight clients, each waiting for its row before sending the next, with an
     fsync that takes 10 ms; the rows that queue during one fsync share the next. Measured:
-    about 30-60 batches for the 200 rows; one fsync per row would be 200."""
+    about 50 batches for the 200 rows (four rows per fsync); one fsync per row would be 200,
+    and at most two rows per fsync 100 or more."""
     import os as _os
     import time as _time
 
@@ -165,7 +166,7 @@ def test_concurrent_submissions_share_fsyncs(dataset, monkeypatch):
         for th in threads:
             th.join()
         assert st.rows_written == 200
-        assert st.batches <= 100, f"{st.batches} fsyncs for 200 rows: little sharing"
+        assert st.batches <= 80, f"{st.batches} fsyncs for 200 rows: little sharing"
     assert sorted(ids(dataset)) == sorted(acked)
 
 
