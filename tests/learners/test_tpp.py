@@ -69,8 +69,12 @@ def _linear_user_run(seed: int, rounds: int) -> np.ndarray:
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_regret_falls_with_rounds_for_a_linear_user(seed):
     reg = _linear_user_run(seed, rounds=200)
-    # Measured here: REG_200 / REG_10 is about 0.3; the tolerance leaves room for the seed.
-    assert reg[199] < 0.5 * reg[9]
+    # REG_200 / REG_10, measured over seeds 0-49: TPP 0.16-0.48 (median 0.25; seed 2 gives
+    # 0.48); a ranker that learns nothing (weights never updated) 0.74-1.59, and TPP with its
+    # update's sign flipped 0.86-1.76 (their regret is stationary: the sets are drawn i.i.d.).
+    # 0.6 sits between the two groups, 0.12 above TPP's worst seed and 0.14 below the
+    # non-learners' best.
+    assert reg[199] < 0.6 * reg[9]
     assert reg[199] < reg[99] < reg[49]
 
 
