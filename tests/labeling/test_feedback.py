@@ -70,12 +70,16 @@ def test_alpha_informative_noiseless_never_below_requested(cs, alpha):
                 meets = s[(s >= target - 1e-12) & (np.arange(cs.n) != ranking[0])]
                 assert ev.s_feedback == pytest.approx(meets.min())
         assert n_fb > 0
-    # alpha = 1: the feedback is the best candidate
+    # alpha = 1: the feedback is the best candidate, whatever is on top (short of the best)
     pref = LinearUser(seed=5)
-    ev = SimulatedUser(pref, "alpha", alpha=1.0).feedback(
-        cs, np.arange(cs.n), np.random.default_rng(0)
-    )
-    assert ev.kind == "none" or ev.s_feedback == pytest.approx(pref.score(cs).max())
+    s = pref.score(cs)
+    best = int(np.argmax(s))
+    sim = SimulatedUser(pref, "alpha", alpha=1.0)
+    for top in (int(np.argmin(s)), int(np.argsort(s)[cs.n // 2]), int(np.argsort(s)[-2])):
+        ranking = np.concatenate([[top], np.setdiff1d(np.arange(cs.n), [top])])
+        ev = sim.feedback(cs, ranking, np.random.default_rng(0))
+        assert ev.kind == "alpha" and ev.feedback_index == best, (top, ev.kind, ev.note)
+        assert ev.s_feedback == s.max() and ev.alpha_achieved == pytest.approx(1.0)
 
 
 def test_alpha_with_slack_records_violations(cs):
