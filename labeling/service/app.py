@@ -30,6 +30,8 @@ import itertools
 import json
 import os
 import secrets
+import time
+from collections.abc import Callable
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
@@ -179,10 +181,12 @@ def create_app(
     flush_rows: int = 5000,
     flush_interval_s: float = 5.0,
     compact_parts: int = 32,
+    clock: Callable[[], float] = time.monotonic,
 ) -> FastAPI:
     """The service for the dataset in ``dataset_dir``. ``ratings_per_trajectory`` is the
     number of distinct labellers wanted per unit (trajectory, task or pair). The label store
-    opens (replaying what a crash left) when the app starts, before it serves requests."""
+    opens (replaying what a crash left) when the app starts, before it serves requests.
+    ``clock`` (seconds, monotonic) times the assignment leases; tests pass a fake one."""
     dataset_dir = Path(dataset_dir)
     if ratings_per_trajectory < 1:
         raise ConfigError(f"ratings per trajectory must be >= 1, got {ratings_per_trajectory}")
@@ -195,10 +199,11 @@ def create_app(
         store=LabelStore(dataset_dir, flush_rows=flush_rows, flush_interval_s=flush_interval_s,
                          compact_parts=compact_parts),
         likert=Assigner(catalog.trajectory_ids(), ratings_per_trajectory,
-                        lease_seconds=lease_seconds),
+                        lease_seconds=lease_seconds, clock=clock),
         rerank=Assigner([t for t, c in catalog.tasks.items() if len(c) >= 2],
-                        ratings_per_trajectory, lease_seconds=lease_seconds),
-        pairwise=Assigner(pairs, ratings_per_trajectory, lease_seconds=lease_seconds),
+                        ratings_per_trajectory, lease_seconds=lease_seconds, clock=clock),
+        pairwise=Assigner(pairs, ratings_per_trajectory, lease_seconds=lease_seconds,
+                          clock=clock),
         pair_of={frozenset(p): p for p in pairs},
     )
 

@@ -151,20 +151,34 @@ def test_k_distinct_labellers_and_never_the_same_trajectory_twice(dataset, token
     assert t.num_rows == 24
 
 
+class FakeClock:
+    """A monotonic clock that moves only when told to."""
+
+    def __init__(self) -> None:
+        self.now = 1000.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
 def test_leases_keep_concurrent_labellers_apart_and_expire(dataset, tokens, task_ids):
-    with client(dataset, ratings_per_trajectory=1, lease_seconds=0.3) as c:
+    clock = FakeClock()
+    with client(dataset, ratings_per_trajectory=1, lease_seconds=600, clock=clock) as c:
         a = c.get("/api/next", headers=bearer(tokens["alice"])).json()["trajectory_id"]
         b = c.get("/api/next", headers=bearer(tokens["bob"])).json()["trajectory_id"]
         assert a != b  # alice's lease keeps her trajectory from bob
-        # asking again without rating gives the same one (the lease is renewed)
-        assert c.get("/api/next", headers=bearer(tokens["alice"])).json()["trajectory_id"] == a
         # bob cannot take alice's leased trajectory by posting directly
         r = c.post("/api/ratings", json={"trajectory_id": a, "rating": 3},
                    headers=bearer(tokens["bob"]))
         assert r.status_code == 409
-        import time
-
-        time.sleep(0.4)  # alice walked away: her lease expires
+        clock.now += 400.0
+        # asking again without rating gives the same one and renews the lease ...
+        assert c.get("/api/next", headers=bearer(tokens["alice"])).json()["trajectory_id"] == a
+        clock.now += 599.0  # ... so it holds past its first 600 s
+        r = c.post("/api/ratings", json={"trajectory_id": a, "rating": 3},
+                   headers=bearer(tokens["bob"]))
+        assert r.status_code == 409
+        clock.now += 2.0  # alice walked away: 601 s since she last asked, her lease expired
         r = c.post("/api/ratings", json={"trajectory_id": a, "rating": 3},
                    headers=bearer(tokens["bob"]))
         assert r.status_code == 201
