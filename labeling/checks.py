@@ -4,7 +4,8 @@
   :class:`~coactive.labeling.base.FeedbackSource` and check the event: ids belong to the set, the
   recorded alpha and xi agree with the recorded scores, the scores agree with the user's model, and
   skipped/satisfied mean what they say.
-- :func:`check_determinism`: the same seed twice gives the same events.
+- :func:`check_determinism`: the same seed twice gives the same events, and other seeds give
+  other events exactly when the user draws something (noise, slack, zero-G edits).
 - :func:`synthetic_candidate_set`: a hand-made candidate set (straight-line-and-hump
   trajectories with random heights, tilts and detours, random phi) for checks and tests that
   must not need the planner.
@@ -138,25 +139,58 @@ def _event_key(ev: FeedbackEvent) -> tuple:
     )
 
 
+def seed_matters(user: FeedbackSource) -> bool | None:
+    """Whether a simulated user's events should depend on its seed: True when it perceives
+    with noise, judges noisily, makes mistakes, skips or draws slack; False for a noiseless
+    re-ranking or alpha user, which decides the same whatever its seed. None when that cannot
+    be told: a noiseless zero-G user (it depends on whether its editor's draws change its
+    edits) or a source that is not a :class:`~coactive.labeling.feedback.SimulatedUser`."""
+    noise, mode = getattr(user, "noise", None), getattr(user, "mode", None)
+    if noise is None or mode is None:
+        return None
+    if (not noise.is_noiseless) or getattr(user, "slack", 0.0) > 0:
+        return True
+    return None if mode == "zerog" else False
+
+
 def check_determinism(
-    factory: Callable[[int], FeedbackSource], seed: int, cs, *, rounds: int = 8
+    factory: Callable[[int], FeedbackSource],
+    seed: int,
+    cs,
+    *,
+    rounds: int = 8,
+    other_seeds: tuple[int, ...] | None = None,
+    stochastic: bool | None = None,
 ) -> None:
-    """Two users built by ``factory(seed)``, each asked ``rounds`` times (with rankings and
-    per-round generators drawn from ``seed``), must give the same events."""
+    """Users built by ``factory(seed)``, each asked ``rounds`` times (with rankings drawn from
+    ``seed``, the user's own generator), must give the same events twice; users built from
+    ``other_seeds`` (default seed+1..seed+3), asked with the same rankings, must give different
+    events (at least one of them) when the user is ``stochastic``, and the same events when it
+    is not (a user that draws nothing must not depend on its seed, nor on hidden randomness).
+    ``stochastic`` None: :func:`seed_matters` of the user; when that cannot tell, only the
+    same-seed check runs."""
+    order = np.random.default_rng(seed)
+    rankings = [order.permutation(cs.n) for _ in range(rounds)]
 
-    def run() -> list[tuple]:
-        user = factory(seed)
-        order = np.random.default_rng(seed)
-        out = []
-        for _ in range(rounds):
-            ranking = order.permutation(cs.n)
-            out.append(_event_key(user.feedback(cs, ranking, None)))
-        return out
+    def run(user_seed: int) -> list[tuple]:
+        user = factory(user_seed)
+        return [_event_key(user.feedback(cs, ranking, None)) for ranking in rankings]
 
-    a, b = run(), run()
+    a, b = run(seed), run(seed)
     for t, (x, y) in enumerate(zip(a, b, strict=True)):
         if x != y:
             _fail(f"seed {seed}: round {t} differs between two runs: {x[:4]} vs {y[:4]}")
+    if stochastic is None:
+        stochastic = seed_matters(factory(seed))
+    if stochastic is None:
+        return
+    others = other_seeds if other_seeds is not None else (seed + 1, seed + 2, seed + 3)
+    differ = [s for s in others if run(s) != a]
+    if stochastic and not differ:
+        _fail(f"seeds {seed} and {list(others)} gave the same {rounds} events: the user draws "
+              "noise, slack or edits, but not from its seed")
+    if not stochastic and differ:
+        _fail(f"seed {differ[0]} changed the events of a user that draws nothing (seed {seed})")
 
 
 def synthetic_candidate_set(task: Task, n: int, rng: np.random.Generator):
@@ -220,5 +254,6 @@ __all__ = [
     "check_determinism",
     "check_event",
     "check_user",
+    "seed_matters",
     "synthetic_candidate_set",
 ]

@@ -1,5 +1,6 @@
 """Every simulated user x feedback kind through the user contract checker and the
-same-seed-twice determinism check."""
+determinism check (the same seed twice gives the same events; other seeds change them exactly
+when the user draws something)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from coactive.labeling.checks import (
     check_determinism,
     check_event,
     check_user,
+    seed_matters,
     synthetic_candidate_set,
 )
 from coactive.labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser
@@ -97,3 +99,44 @@ def test_checker_catches_broken_events(sets):
         check_determinism(
             lambda seed: Flaky(pref, "rerank", noise=NoiseModel(sigma=0.5)), 0, cs, rounds=20
         )
+
+
+def test_determinism_check_wants_other_seeds_to_matter_exactly_when_the_user_draws(sets):
+    cs = sets[1]
+    pref = LinearUser(seed=21)
+    noisy = NoiseModel(sigma=0.3)
+
+    class IgnoresSeed(SimulatedUser):
+        """Draws its noise, but from a generator seeded the same whatever its seed."""
+
+        def feedback(self, cs, ranking, rng=None):
+            if rng is None:
+                rng = self.__dict__.setdefault("_fixed", np.random.default_rng(0))
+            return super().feedback(cs, ranking, rng)
+
+    with pytest.raises(ContractError, match="not from its seed"):
+        check_determinism(lambda seed: IgnoresSeed(pref, "rerank", noise=noisy, seed=seed), 3, cs)
+
+    class PicksBySeed(SimulatedUser):
+        """Noiseless, yet answers with a random better candidate drawn from its seed."""
+
+        def feedback(self, cs, ranking, rng=None):
+            ev = super().feedback(cs, ranking, rng)
+            s = self.preference.score(cs)
+            better = np.flatnonzero(s > s[ranking[0]])
+            if ev.kind != "rerank" or better.size < 2:
+                return ev
+            i = int(np.random.default_rng(self.seed_).choice(better))
+            fields = {f: getattr(ev, f) for f in FeedbackEvent.__dataclass_fields__}
+            return FeedbackEvent(**dict(fields, feedback_index=i, feedback_id=cs.trajectory_ids[i],
+                                        feedback_phi=cs.phi[i], s_feedback=float(s[i])))
+
+    with pytest.raises(ContractError, match="draws nothing"):
+        check_determinism(lambda seed: PicksBySeed(pref, "rerank", seed=seed), 3, cs)
+    # the honest users pass both ways, and a source the checker cannot read is taken at its word
+    check_determinism(lambda seed: SimulatedUser(pref, "rerank", noise=noisy, seed=seed), 3, cs)
+    check_determinism(lambda seed: SimulatedUser(pref, "rerank", seed=seed), 3, cs)
+    assert seed_matters(SimulatedUser(pref, "zerog", editor=ItemSpaceEditor())) is None
+    with pytest.raises(ContractError, match="not from its seed"):
+        check_determinism(lambda seed: SimulatedUser(pref, "rerank", seed=seed), 3, cs,
+                          stochastic=True)

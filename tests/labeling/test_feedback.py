@@ -360,8 +360,10 @@ def test_zerog_on_the_planner_gives_new_collision_free_featurised_trajectory(sim
     assert first_collision(scene_for(cs.task, arm), ybar.waypoints) is None
     changed = np.any(np.abs(ybar.waypoints - y.waypoints) > 1e-9, axis=1)
     assert changed.any() and not changed[0] and not changed[-1]  # same start and goal
+    # the planner's editor draws its edits (and tags their ids) from the user's generator
     check_determinism(
-        lambda seed: SimulatedUser(pref, "zerog", satisfied_tol=None, seed=seed), 5, cs, rounds=2
+        lambda seed: SimulatedUser(pref, "zerog", satisfied_tol=None, seed=seed), 5, cs, rounds=2,
+        stochastic=True,
     )
 
 
