@@ -156,7 +156,8 @@ def synthetic_candidate_sets(
     """Small candidate sets on catalogue tasks with random phi and simple trajectories.
 
     Trajectories go from the task's start to its goal through a random carrying height and
-    tilt; the last candidate duplicates the first (same phi and geometry), so scores tie.
+    tilt; the last candidate duplicates the first (same phi and geometry), so the scores of
+    every learner tie between two candidates that are not neighbours in candidate order.
     """
     tasks = catalogue()
     out = []
@@ -167,13 +168,14 @@ def synthetic_candidate_sets(
         phi[-1] = phi[0]
         trajs = []
         u = np.linspace(0.0, 1.0, n_waypoints)
+        shapes = []
         for k in range(n_candidates):
-            src = 0 if k == n_candidates - 1 else k
-            if src == k:
+            if k == n_candidates - 1 and k > 0:  # the duplicate: candidate 0's geometry and phi
+                lift, tilt, wp = shapes[0]
+            else:
                 lift, tilt = rng.uniform(0.0, 0.5), rng.uniform(0.0, 1.2)
                 wp = np.cumsum(rng.normal(scale=0.1, size=(n_waypoints, 7)), axis=0)
-                params = (lift, tilt, wp)
-            lift, tilt, wp = params
+                shapes.append((lift, tilt, wp))
             pos = start[None] + u[:, None] * (goal - start)[None]
             pos[:, 2] += lift * np.sin(np.pi * u)
             quats = np.array([_quat_about_x(tilt * np.sin(np.pi * x)) for x in u])

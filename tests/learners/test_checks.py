@@ -4,6 +4,7 @@ import pytest
 from coactive.errors import ConfigError, ContractError
 from coactive.learners import LEARNER_NAMES, TPP, check_learner, make_learner
 from coactive.learners.base import Learner
+from coactive.learners.baselines import Geometric
 from coactive.simulation.feature_layout import PHI_DIM
 
 
@@ -90,3 +91,39 @@ class _NotSelf(TPP):
 def test_checker_catches_broken_learners(cls, match, candidate_sets, rng):
     with pytest.raises(ContractError, match=match):
         check_learner(cls, candidate_sets, rng)
+
+
+def test_the_tie_candidate_is_a_true_copy_of_the_first(candidate_sets):
+    """The last candidate duplicates candidate 0 in phi and in geometry, so every learner's
+    scores tie between two candidates that are not neighbours (0 and n-1): the checker's
+    tie-order check then sees a real tie for the geometric learners (Geometric, Manual) too."""
+    for cs in candidate_sets:
+        a, b = cs.trajectories[0], cs.trajectories[-1]
+        np.testing.assert_array_equal(cs.phi[0], cs.phi[-1])
+        for f in ("waypoints", "times", "item_poses"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+        for name in ("geometric", "manual", "tpp"):
+            learner = make_learner(name)
+            s = learner.score(cs)
+            assert s[0] == s[-1], name
+            r = list(learner.rank(cs))
+            assert r.index(0) < r.index(cs.n - 1), name
+
+
+class _FarTiesLast(Geometric):
+    """Breaks ties in candidate order only between neighbours: a tie across the set goes
+    the wrong way (as a sort that is stable only within runs of adjacent equal keys would)."""
+
+    def rank(self, cs):
+        r = list(super().rank(cs))
+        s = self.score(cs)
+        for i in range(len(r) - 1):
+            a, b = r[i], r[i + 1]
+            if s[a] == s[b] and abs(a - b) > 1:
+                r[i], r[i + 1] = b, a
+        return np.array(r)
+
+
+def test_checker_catches_a_far_tie_broken_out_of_order(candidate_sets, rng):
+    with pytest.raises(ContractError, match="ties"):
+        check_learner(_FarTiesLast, candidate_sets, rng)
