@@ -317,6 +317,7 @@ def test_regret_verdicts_match_the_numbers(bound_run):
 def _planner_dataset(out: Path, tasks, per_task: int, seed: int) -> Path:
     """What ``coactive generate --tasks ... --per-task N --seed S`` writes (trajectories and
     features of the planner's candidates), built in this process, without Ray."""
+    import coactive.simulation.planner  # noqa: F401 (a broken planner fails here, never skips)
     from coactive.datasets.build import build_task
 
     ds = Dataset.create(out, {"seed": seed, "per_task": per_task})
@@ -364,6 +365,7 @@ def test_tpp_beats_geometric_on_the_default_dataset(tmp_path):
     COACTIVE_FULL_SCALE=1 runs the default itself (16 tasks x 80, 10 seeds).
     Claim: TPP's mean nDCG@1 over the 20 rounds is above Geometric's, by more than the
     95% confidence half-width of the per-seed difference."""
+    import coactive.simulation.planner  # noqa: F401 (a broken planner fails here, never skips)
     from coactive.datasets.build import generate
     from coactive.reports.report import mean_ci
 
