@@ -7,7 +7,7 @@
    - w* . w_{T+1} = sum_t (s*(ybar_t) - s*(y_t)) >= alpha T REG_T - sum_t xi_t
      (alpha-informative feedback with slacks xi_t);
    - ||w_{T+1}||^2 <= 4 R^2 T, because w_t . phi(y_t) >= w_t . phi(ybar_t) (y_t maximised w_t
-     and ybar_t is one of the round's candidates) and ||phi(ybar_t) - phi(y_t)|| <= 2 R;
+     and ybar_t is one of the round's candidates) and ||phi(ybar_t) - phi(y_t)|| <= 2 R.
 
    Cauchy-Schwarz joins them into REG_T <= sum xi / (alpha T) + 2 R ||w*|| / (alpha sqrt T).
    Both facts are checked at every T here, on a context stream built at library level (each
