@@ -32,3 +32,11 @@ def table1_run(tiny_dataset, tmp_path_factory):
     run = tmp_path_factory.mktemp("runs") / "table1"
     run_preset("table1", SMALL_TABLE1, tiny_dataset, run)
     return run
+
+
+def run_in_process(config, dataset_dir, run):
+    """``run_study(config, dataset_dir, run, workers=-1, record=False)``: in this process, no
+    recording."""
+    from coactive.reports.study import run_study
+
+    return run_study(config, dataset_dir, run, workers=-1, record=False)
