@@ -52,10 +52,12 @@ def check_user_named(name: str, seed: int = 0) -> list[str]:
     for k, persona in enumerate(personas):
         rng = np.random.default_rng(seed + k)
         cs = synthetic_candidate_set(catalogue()[k % len(catalogue())], 10, rng)
+        # one preference model (a seeded user's w* from ``seed``); the checkers' seeds are the
+        # simulated user's own randomness
+        model = s.make(persona=persona, seed=seed)
         for mode, alpha in (("rerank", 1.0), ("alpha", 0.5)):
-            def make(sd: int, mode=mode, alpha=alpha, persona=persona) -> SimulatedUser:
-                return SimulatedUser(s.make(persona=persona, seed=sd), feedback=mode,
-                                     alpha=alpha, seed=sd)
+            def make(sd: int, mode=mode, alpha=alpha, model=model) -> SimulatedUser:
+                return SimulatedUser(model, feedback=mode, alpha=alpha, seed=sd)
 
             check_user(make(seed), cs, rng)
             check_determinism(make, seed, cs)

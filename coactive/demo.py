@@ -37,6 +37,8 @@ class DemoConfig:
     regret_seeds: int = 2
     regret_alphas: tuple[float, ...] = (0.25, 1.0)
     regret_noises: tuple[float, ...] = (0.0, 0.1)
+    regret_subsample: int = 6
+    """Candidates per round of the regret study's context stream."""
     workers: int = 0
     """Ray CPUs (0: all cores)."""
 
@@ -89,7 +91,9 @@ def run_demo(out: str | Path, config: DemoConfig = DemoConfig(), *, progress: bo
 
     studies = {
         "table1": dict(rounds=config.table1_rounds, seeds=config.table1_seeds),
+        # the preset's context stream, on the demo's small pools (12 candidates a task)
         "regret-bound": dict(rounds=config.regret_rounds, seeds=config.regret_seeds,
+                             min_pool=0, subsample=config.regret_subsample,
                              alphas=config.regret_alphas, noises=config.regret_noises),
     }
     for k, (name, overrides) in enumerate(studies.items(), start=3):

@@ -50,6 +50,7 @@ from coactive.datasets.io import (
 from coactive.datasets.schemas import (
     DATASET_TABLES,
     SCHEMA_VERSIONS,
+    STILL_READ,
     check_values,
     conform,
     features_to_table,
@@ -133,10 +134,10 @@ class Dataset:
                 f"{self.path / MANIFEST}: format {m.get('format')!r}, expected {FORMAT!r}"
             )
         found = m.get("schema_versions") or {}
-        for table, expected in SCHEMA_VERSIONS.items():
-            if table == "rounds":
-                continue
-            if table in found and int(found[table]) != expected:
+        for table in DATASET_TABLES:  # a study's tables (rounds, trace, cells) live elsewhere
+            expected = SCHEMA_VERSIONS[table]
+            if table in found and int(found[table]) != expected \
+                    and int(found[table]) not in STILL_READ.get(table, ()):
                 raise SchemaVersionError(
                     f"table {table!r} of {self.path}: found schema version {found[table]}, "
                     f"expected {expected}; regenerate the dataset with this version of coactive"

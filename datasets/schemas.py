@@ -35,11 +35,21 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "renders": 1,
     "labels": 1,
     "feedback": 1,
-    "rounds": 1,
-    "trace": 1,
-    "cells": 1,
+    "rounds": 2,
+    "trace": 2,
+    "cells": 2,
 }
-"""The version of each table this code writes and reads."""
+"""The version of each table this code writes (and reads)."""
+
+STILL_READ: dict[str, tuple[int, ...]] = {
+    "rounds": (1,),
+    "trace": (1,),
+    "cells": (1,),
+}
+"""Older versions this code still reads: their files lack columns added since, all nullable,
+which read as null. ``rounds`` and ``trace`` v2 added ``context_task`` (the round's task in a
+context stream; null, or a v1 file, means the cell's ``task_id``); ``cells`` v2 added
+``seconds`` (the cell's wall time)."""
 
 DATASET_TABLES: tuple[str, ...] = ("trajectories", "features", "renders", "labels", "feedback")
 """The tables of a dataset directory (``rounds`` lives in a study's RUN directory)."""
@@ -120,6 +130,7 @@ _FIELDS: dict[str, list[pa.Field]] = {
         pa.field("activity", pa.string(), nullable=False),
         pa.field("seed", pa.int64(), nullable=False),
         pa.field("round", pa.int32(), nullable=False),  # from 1
+        pa.field("context_task", pa.string(), nullable=True),  # the round's task (v2)
         pa.field("regret", pa.float64(), nullable=False),
         pa.field("avg_regret", pa.float64(), nullable=False),  # REG_T so far
         pa.field("ndcg1", pa.float64(), nullable=False),
@@ -136,6 +147,7 @@ _FIELDS: dict[str, list[pa.Field]] = {
         pa.field("task_id", pa.string(), nullable=False),
         pa.field("seed", pa.int64(), nullable=False),
         pa.field("round", pa.int32(), nullable=False),
+        pa.field("context_task", pa.string()),  # the round's task (v2)
         pa.field("top_trajectory_id", pa.string(), nullable=False),
         pa.field("feedback_kind", pa.string(), nullable=False),
         pa.field("feedback_id", pa.string()),
@@ -163,6 +175,7 @@ _FIELDS: dict[str, list[pa.Field]] = {
         pa.field("cross_scores", pa.string(), nullable=False),  # JSON {persona: score}
         pa.field("R", pa.float64(), nullable=False),
         pa.field("norm_w", pa.float64()),
+        pa.field("seconds", pa.float64()),  # the cell's wall time (v2)
         pa.field("batch", pa.string(), nullable=False),
     ],
 }
@@ -204,7 +217,8 @@ def check_schema(found: pa.Schema, name: str, where: str = "") -> None:
             f"table {name!r}{place}: expected a file of schema {name!r} version {expected}, "
             f"found schema {got_name!r} version {got_version!r}"
         )
-    if got_version != expected:
+    if got_version != expected and not (
+            got_version and got_version.isdigit() and int(got_version) in STILL_READ.get(name, ())):
         raise SchemaVersionError(
             f"table {name!r}{place}: found schema version {got_version}, expected {expected}; "
             "regenerate the dataset with this version of coactive"
@@ -415,6 +429,7 @@ __all__ = [
     "PREFERENCES",
     "SCHEMA_KEY",
     "SCHEMA_VERSIONS",
+    "STILL_READ",
     "VERSION_KEY",
     "check_schema",
     "check_values",

@@ -4,7 +4,9 @@ Each preset is a mapping of :class:`coactive.reports.study.StudyConfig` fields. 
 paper's Table 1 (untrained, 20 rounds, every algorithm and feature group, the simulated expert,
 re-rank feedback); ``generalization`` its Fig. 4 (pre-trained vs untrained on the ``~object``,
 ``~env`` and ``~both`` variants); ``regret-bound`` the new study of the bound (a linear user,
-alpha-informative feedback, several alpha and noise levels, hundreds of rounds);
+alpha-informative feedback, several alpha and noise levels, hundreds of rounds, on a context
+stream: each round a task drawn from all of them with 30 fresh candidates from a pool of at
+least 500 per task, so that the regret does not collapse to zero once a task is learned);
 ``user-study`` the analogue of Table 2 (five simulated personas, ten tasks, re-rank and zero-G
 feedback until satisfied).
 
@@ -68,7 +70,9 @@ PRESETS: MappingProxyType[str, MappingProxyType[str, Any]] = MappingProxyType({
         "noises": (0.0, 0.1, 0.3),
         "rounds": 400,
         "seeds": 5,
-        "subsample": 0,
+        "context": "stream",
+        "subsample": 30,
+        "min_pool": 500,
     }),
     "user-study": MappingProxyType({
         "study": "user-study",

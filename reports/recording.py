@@ -347,6 +347,8 @@ def record_study(run: str | Path, ctx: Any = None, *, path: str | Path | None = 
     out = Path(path) if path is not None else run / "study.rrd"
     df = read_rounds(run)
     trace = read_trace(run)
+    # a stream cell's rounds rank the task in context_task (null: the cell's own task)
+    trace = trace.assign(task_id=trace["context_task"].fillna(trace["task_id"]))
     sets: Mapping[str, Any]
     if ctx is not None:
         sets = ctx.sets

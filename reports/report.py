@@ -303,8 +303,53 @@ def regret_verdicts(df, meta: StudyLearners) -> list[Verdict]:
         return out
     for alg in meta.bounded(list(set(lin["algorithm"]))):
         out.extend(_bound_verdicts(lin[lin["algorithm"] == alg], meta.label(alg)))
+        zero = _zero_regret_verdict(lin[lin["algorithm"] == alg], meta.label(alg))
+        if zero:
+            out.append(zero)
     out.extend(slack_verdicts(lin, "avg_regret", meta, higher_better=False))
     return out
+
+
+ZERO_AFTER = 50
+"""Rounds after which a regret study should still find regret to measure."""
+ZERO_TOL = 1e-12
+
+
+def zero_regret_fractions(lin) -> Any:
+    """Per (algorithm, alpha, noise): the fraction of rounds after round :data:`ZERO_AFTER`
+    with zero regret (pooled over cells), their count, and the largest and final REG_T / bound.
+    A regret study whose learner has zero regret almost always says nothing about the bound's
+    rate: its average regret is a finite sum divided by T."""
+    late = lin[lin["round"] > ZERO_AFTER]
+    if late.empty:
+        return None
+    g = late.assign(zero=late["regret"] <= ZERO_TOL).groupby(["algorithm", "alpha", "noise"])
+    out = g["zero"].agg(["mean", "size"]).rename(columns={"mean": "zero", "size": "rounds"})
+    ratio = lin.assign(r=lin["avg_regret"] / lin["bound"]).groupby(
+        ["algorithm", "alpha", "noise"])["r"]
+    out["max_ratio"] = ratio.max()
+    last = lin[lin["round"] == lin.groupby(["algorithm", "alpha", "noise", "task_id", "seed"])
+               ["round"].transform("max")]
+    out["final_ratio"] = last.assign(r=last["avg_regret"] / last["bound"]).groupby(
+        ["algorithm", "alpha", "noise"])["r"].median()
+    return out.reset_index()
+
+
+def _zero_regret_verdict(tpp, name: str) -> Verdict | None:
+    z = zero_regret_fractions(tpp)
+    if z is None:
+        return None
+    small = z[z["alpha"] <= 0.5]
+    if small.empty:
+        return None
+    held = bool((small["zero"] < 0.5).all())
+    text = "; ".join(f"alpha {r.alpha:g} noise {r.noise:g}: {100 * r.zero:.0f}% of "
+                     f"{int(r.rounds)}" for r in small.itertuples())
+    return Verdict(
+        f"The regret study has something to measure: for alpha <= 0.5, fewer than half of "
+        f"{name}'s rounds after round {ZERO_AFTER} have zero regret",
+        held, f"{'yes' if held else 'no'}: zero-regret rounds after round {ZERO_AFTER}: {text}",
+        {"max_zero_fraction": float(small["zero"].max())})
 
 
 def _bound_verdicts(tpp, name: str) -> list[Verdict]:
@@ -759,6 +804,11 @@ def build_report(run: str | Path) -> Report:
               f"{cfg.get('seed')}); nDCG gains {GAIN_TEXT.get(gain, gain)}; coactive "
               f"{study.get('coactive_version')}; dataset {study.get('dataset')}."),
     ]
+    if cfg.get("context") == "stream":
+        blocks.append(("p", f"Context stream: one learner per cell across the study's tasks, "
+                            f"each round a task drawn from them with "
+                            f"{cfg.get('subsample') or 'all'} fresh candidates of its pool "
+                            f"(at least {cfg.get('min_pool', 0)} per task required)."))
     training = _training_text(cfg, meta)
     if training:
         blocks.append(("p", training))
@@ -815,6 +865,17 @@ def build_report(run: str | Path) -> Report:
                          "R, ||w*||, alpha and each cell's achieved slacks xi_t, averaged over "
                          "cells. Slopes are least-squares fits of log REG_T on log T."),
                    ("img", ("figures/regret_loglog.png", "Average regret vs T, with the bound"))]
+        z = zero_regret_fractions(df[df["bound"].notna()])
+        if z is not None:
+            blocks += [("p", f"Per setting: the share of rounds after round {ZERO_AFTER} with "
+                             "zero regret (pooled over cells), and REG_T / bound, its largest "
+                             "value and its median at the last round."),
+                       ("table", (["Algorithm", "alpha", "noise", "zero-regret rounds",
+                                   "rounds", "max REG_T / bound", "final REG_T / bound"],
+                                  [[meta.label(r.algorithm), f"{r.alpha:g}", f"{r.noise:g}",
+                                    f"{100 * r.zero:.0f}%", str(int(r.rounds)),
+                                    f"{r.max_ratio:.3f}", f"{r.final_ratio:.3f}"]
+                                   for r in z.itertuples()]))]
     p = plot_generalization(df, figdir / "generalization.png", meta)
     if p:
         figures.append(p)
@@ -848,11 +909,48 @@ def build_report(run: str | Path) -> Report:
                     "more than the paper's single choice in hindsight)."),
                    ("list", [f"{meta.label(a)}: {params[a]} = {c:g} in {n} cells"
                              for (a, c), n in cs.items()])]
+        cost = hindsight_cost(run, cells)
+        if cost:
+            blocks += [("p", "What choosing in hindsight cost (every grid value is played "
+                             "as cells of its own):"), ("list", [
+                f"{meta.label(a)}: {c['grid_cells']} cells played for {c['chosen_cells']} "
+                f"kept ({c['grid_cells'] / max(c['chosen_cells'], 1):.0f}x), "
+                + (f"{c['grid_seconds']:.1f} s of cell time, {100 * c['share']:.0f}% of the "
+                   f"study's" if c["grid_seconds"] is not None else "cell times not recorded")
+                for a, c in cost.items()])]
     md, page = _render(blocks)
     atomic_write_bytes(run / "report.md", md.encode())
     atomic_write_bytes(run / "report.html", page.encode())
     atomic_write_json(run / "verdicts.json", [asdict(v) for v in verdicts])
     return Report(run / "report.md", run / "report.html", tuple(figures), tuple(verdicts))
+
+
+def hindsight_cost(run: Path, cells) -> dict[str, dict[str, Any]]:
+    """Per learner chosen in hindsight over the whole study: the cells played for its grid
+    (``RUN/mmp-grid``) against those kept, and their share of the study's cell time."""
+    from coactive.reports.study.tables import MMP_GRID_DIR, read_cells
+
+    grid_root = Path(run) / MMP_GRID_DIR
+    if not grid_root.is_dir():
+        return {}
+    grid = [read_cells(d) for d in sorted(grid_root.iterdir()) if (d / "cells").is_dir()]
+    if not grid:
+        return {}
+    import pandas as pd
+
+    g = pd.concat(grid)
+    kept = cells[cells["C"].notna()]
+    others = cells[cells["C"].isna()]
+    timed = "seconds" in g and g["seconds"].notna().all()
+    total = (float(g["seconds"].sum()) + float(others["seconds"].sum())) if timed else None
+    out = {}
+    for alg, ga in g.groupby("algorithm"):
+        sec = float(ga["seconds"].sum()) if timed else None
+        out[str(alg)] = {"grid_cells": int(len(ga)),
+                         "chosen_cells": int((kept["algorithm"] == alg).sum()),
+                         "grid_seconds": sec,
+                         "share": sec / total if timed and total else None}
+    return out
 
 
 def read_verdicts(run: str | Path) -> list[Verdict]:

@@ -40,6 +40,9 @@ VARIANT_KINDS: tuple[str, ...] = ("object", "env", "both")
 DEFAULT_MMP_C_GRID: tuple[float, ...] = C_GRID
 """The grid C is chosen from in hindsight (one grid: MMP-online's :data:`C_GRID`)."""
 HINDSIGHT_SELECTIONS: tuple[str, ...] = ("study", "cell")
+CONTEXTS: tuple[str, ...] = ("task", "stream")
+STREAM = "stream"
+"""The ``task_id`` of a stream cell (its rounds' tasks are in ``context_task``)."""
 PRETRAIN_ON: tuple[str, ...] = ("others", "base", "paper")
 
 
@@ -112,9 +115,18 @@ class StudyConfig:
     change (``~both``), the other base tasks."""
     pretrain_rounds: int = 5
     """Feedback rounds per training task when pre-training an online learner."""
+    context: str = "task"
+    """What a cell's rounds rank. ``task``: one task per cell, every round that task's
+    candidates (the paper's interaction, Table 1). ``stream``: one learner per cell across all
+    of the study's tasks, each round's context a task drawn (seeded) from them with a fresh
+    subsample of its candidates (``subsample``), the changing contexts coactive learning's
+    regret bound is stated for (the regret-bound preset)."""
     subsample: int = 0
     """0: every round ranks the task's whole candidate set; k > 0: k candidates drawn afresh
-    each round (a changing context for the regret study)."""
+    each round from it."""
+    min_pool: int = 0
+    """Candidates per task the study requires (0: any): a stream subsamples a large pool, so
+    that the same context rarely comes back."""
     ndcg_gain: str = "linear"
     """How ratings become nDCG gains: ``linear`` (the rating) or ``exponential`` (2^r - 1, the
     definition the paper uses; :func:`coactive.learners.metrics.gain_values`)."""
@@ -190,7 +202,8 @@ class StudyConfig:
             raise ConfigError(
                 f"mmp_c_selection must be 'study' or 'cell', got {self.mmp_c_selection!r}")
         for name, low in (("rounds", 1), ("seeds", 1), ("seed", 0), ("max_tasks", 0),
-                          ("subsample", 0), ("pretrain_rounds", 0), ("rerank_depth", 0)):
+                          ("subsample", 0), ("pretrain_rounds", 0), ("rerank_depth", 0),
+                          ("min_pool", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
                 raise ConfigError(f"{name} must be an integer >= {low}, got {v!r}")
@@ -211,6 +224,15 @@ class StudyConfig:
                               f"{self.until_satisfied!r}")
         if self.subsample == 1:
             raise ConfigError("subsample must be 0 (whole set) or at least 2 candidates")
+        if self.context not in CONTEXTS:
+            raise ConfigError(f"context must be one of {CONTEXTS}, got {self.context!r}")
+        if self.context == "stream":
+            training = [a for a in self.algorithms if learners.spec(a).pretrained
+                        or learners.spec(a).capabilities.fit_on_ratings]
+            if training:
+                raise ConfigError(f"a context stream runs one learner over all the study's "
+                                  f"tasks, so there are no other tasks to train on: "
+                                  f"{training} train before round 1; use context = 'task'")
 
     # ----------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -331,7 +353,7 @@ def differing(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
 
 
 __all__ = [
-    "DEFAULT_MMP_C_GRID", "FEEDBACKS", "HINDSIGHT_SELECTIONS", "PRETRAIN_ON", "RUN_SETTINGS",
-    "RunSettings", "pretrain_mode",
-    "StudyConfig", "VARIANT_KINDS", "config_fields", "differing", "load_config",
+    "CONTEXTS", "DEFAULT_MMP_C_GRID", "FEEDBACKS", "HINDSIGHT_SELECTIONS", "PRETRAIN_ON",
+    "RUN_SETTINGS", "STREAM", "RunSettings", "StudyConfig", "VARIANT_KINDS", "config_fields",
+    "differing", "load_config", "pretrain_mode",
 ]

@@ -20,6 +20,7 @@ import numpy as np
 
 from coactive.datasets import Dataset
 from coactive.datasets.candidates import CandidateSet
+from coactive.errors import DatasetError
 from coactive.labeling import registry as users
 from coactive.labeling.base import PreferenceModel, UserCapabilities
 from coactive.labeling.feedback import default_featurizer
@@ -27,7 +28,7 @@ from coactive.labeling.likert import LikertLabeller
 from coactive.labeling.preferences import LinearUser
 from coactive.learners import registry as learners
 from coactive.learners.scaling import FeatureScaler
-from coactive.reports.study.config import StudyConfig, pretrain_mode
+from coactive.reports.study.config import STREAM, StudyConfig, pretrain_mode
 from coactive.reports.study.grid import Cell, build_grid, cell_personas, study_tasks
 from coactive.seeding import derive_seed
 
@@ -60,6 +61,12 @@ class StudyContext:
     """phi of zero-G edits, scaled like ``sets`` (None: the users' default featurizer)."""
     scores: Mapping[tuple[str | None, str], np.ndarray] = field(default_factory=dict)
     """(persona, task id) -> (n,) the user's s* of the task's candidates (users not seeded)."""
+    test_ids: tuple[str, ...] = ()
+    """The study's test tasks, in order (a context stream draws from them)."""
+
+    def cell_tasks(self, cell: Cell) -> tuple[str, ...]:
+        """The tasks a cell's rounds rank: its own, or every test task for a stream cell."""
+        return self.test_ids if cell.task_id == STREAM else (cell.task_id,)
 
     def model(self, persona: str | None, seed: int) -> PreferenceModel:
         """The user's hidden preference model for a cell of seed ``seed``."""
@@ -190,6 +197,14 @@ def build_context(config: StudyConfig,
         train_ids[t] = tuple(ids) if needs_training else ()
     load = sorted(set(test) | {b for ids in train_ids.values() for b in ids})
     raw = {cs.task_id: cs for cs in ds.candidate_sets(load, with_trajectories=True)}
+    small = {t: raw[t].n for t in test if raw[t].n < config.min_pool}
+    if small:
+        raise DatasetError(
+            f"study {config.study!r} needs at least {config.min_pool} candidates per task "
+            f"(a context stream draws {config.subsample or 'all'} a round from a large pool, so "
+            f"that contexts rarely repeat); {dataset_dir} has "
+            + ", ".join(f"{t}: {n}" for t, n in list(small.items())[:6])
+            + f"; build a pool with `coactive generate --per-task {config.min_pool} --out DIR`")
     # One scaler for all learners and users, fitted on every loaded set (unsupervised).
     sets, scaler = scale(list(raw.values()))
     personas = tuple(p for p in cell_personas(config))
@@ -207,7 +222,8 @@ def build_context(config: StudyConfig,
     ctx = StudyContext(config=config, sets=sets, train_ids=train_ids, user=user,
                        learners=specs, gains=gains,
                        persona_names=personas if user.capabilities.personas else (None,),
-                       featurizer=ScaledFeaturizer(scaler), scores=scores)
+                       featurizer=ScaledFeaturizer(scaler), scores=scores,
+                       test_ids=tuple(test))
     return ctx, build_grid(config, test)
 
 

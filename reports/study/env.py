@@ -131,8 +131,8 @@ class CoactiveEnv:
     def for_cell(cls, context: StudyContext, cell: Cell) -> CoactiveEnv:
         """The environment a study cell plays (its task, with pre-training on its training
         tasks available through :meth:`answer_training`)."""
-        return cls(context, task_ids=(cell.task_id,), persona=cell.persona, alpha=cell.alpha,
-                   noise=cell.noise, feedback=cell.feedback,
+        return cls(context, task_ids=context.cell_tasks(cell), persona=cell.persona,
+                   alpha=cell.alpha, noise=cell.noise, feedback=cell.feedback,
                    train_ids=context.train_ids.get(cell.task_id, ()))
 
     def _key(self) -> str:

@@ -11,7 +11,7 @@ from typing import Any
 
 from coactive.errors import DatasetError
 from coactive.labeling import registry as users
-from coactive.reports.study.config import StudyConfig
+from coactive.reports.study.config import STREAM, StudyConfig
 
 
 @dataclass(frozen=True, order=True)
@@ -31,7 +31,8 @@ class Cell:
     feedback: str
     """Feedback kind."""
     task_id: str
-    """The task (a variant id in the generalisation study)."""
+    """The task (a variant id in the generalisation study), or ``stream`` for a cell whose
+    rounds draw their context from all of the study's tasks."""
     seed: int
     """The cell's seed (the ``seed`` column)."""
     c: float | None = None
@@ -89,10 +90,12 @@ def cell_personas(config: StudyConfig) -> tuple[str | None, ...]:
 
 
 def build_grid(config: StudyConfig, task_ids: Sequence[str]) -> list[Cell]:
-    """Every cell of the study, in a fixed order (algorithm-major)."""
+    """Every cell of the study, in a fixed order (algorithm-major). A context stream has one
+    cell per setting and seed, over all of ``task_ids``."""
     cells = []
+    tasks = (STREAM,) if config.context == STREAM else tuple(task_ids)
     for a, p, al, n, t, s in itertools.product(
-            config.algorithms, cell_personas(config), config.alphas, config.noises, task_ids,
+            config.algorithms, cell_personas(config), config.alphas, config.noises, tasks,
             config.seed_values()):
         cs: tuple[float | None, ...] = (None,)
         hind = config.hindsight(a)

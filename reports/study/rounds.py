@@ -16,6 +16,7 @@ for this cell is kept here (:func:`coactive.learners.base.choose_in_hindsight`).
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -73,6 +74,7 @@ def _train(learner: Learner, env: CoactiveEnv, cell: Cell, ctx: StudyContext) ->
 
 def play(cell: Cell, ctx: StudyContext, value: float | None) -> CellResult:
     """Play the rounds of ``cell`` with the learner's hindsight hyper-parameter at ``value``."""
+    t0 = time.perf_counter()
     cfg = ctx.config
     spec = ctx.learners[cell.algorithm]
     env = CoactiveEnv.for_cell(ctx, cell)
@@ -102,7 +104,8 @@ def play(cell: Cell, ctx: StudyContext, value: float | None) -> CellResult:
             "study": cfg.study, "algorithm": cell.algorithm, "user": cell.user,
             "persona": cell.persona, "alpha": cell.alpha, "noise": cell.noise,
             "feedback": cell.feedback, "task_id": cell.task_id, "activity": cs.task.activity,
-            "seed": cell.seed, "round": t, "regret": info["regret"],
+            "seed": cell.seed, "round": t, "context_task": info["task_id"],
+            "regret": info["regret"],
             "avg_regret": float(np.mean(env.regrets_)),
             "ndcg1": info["ndcg1"], "ndcg3": info["ndcg3"],
             "alpha_achieved": info["alpha_achieved"], "xi": info["xi"], "bound": None,
@@ -110,7 +113,8 @@ def play(cell: Cell, ctx: StudyContext, value: float | None) -> CellResult:
         trace.append({
             "algorithm": cell.algorithm, "persona": cell.persona, "alpha": cell.alpha,
             "noise": cell.noise, "task_id": cell.task_id, "seed": cell.seed, "round": t,
-            "top_trajectory_id": info["top_id"], "feedback_kind": str(ev.kind),
+            "context_task": info["task_id"], "top_trajectory_id": info["top_id"],
+            "feedback_kind": str(ev.kind),
             "feedback_id": ev.feedback_id, "satisfied": bool(ev.satisfied),
         })
         obs = nxt
@@ -120,26 +124,29 @@ def play(cell: Cell, ctx: StudyContext, value: float | None) -> CellResult:
                                         np.asarray(env.xis_)), dtype=np.float64)
         for row, b in zip(rounds, bound, strict=True):
             row["bound"] = float(b)
-    cs_full = ctx.sets[cell.task_id]
-    final_rank = (stable_rank(static[cell.task_id]) if cell.task_id in static
+    # the final top trajectory of the cell's (first) task, by the learner after every round
+    task = ctx.cell_tasks(cell)[0]
+    cs_full = ctx.sets[task]
+    final_rank = (stable_rank(static[task]) if task in static
                   else np.asarray(learner.rank(cs_full), dtype=np.int64))
     final_top = int(final_rank[0])
-    ratings_full = env.ratings(cell.task_id)
+    ratings_full = env.ratings(task)
     counts = env.counts_
     summary = {
         "algorithm": cell.algorithm, "user": cell.user, "persona": cell.persona,
         "alpha": cell.alpha, "noise": cell.noise, "feedback": cell.feedback,
-        "task_id": cell.task_id, "activity": cs_full.task.activity, "seed": cell.seed,
+        "task_id": cell.task_id, "seed": cell.seed,
+        "activity": cs_full.task.activity if len(ctx.cell_tasks(cell)) == 1 else "mixed",
         "cell": cell.key, "C": value, "rounds_played": len(env.regrets_),
         "satisfied_round": env.satisfied_round_, "n_rerank": counts.get("rerank", 0),
         "n_zerog": counts.get("zerog", 0), "n_alpha": counts.get("alpha", 0),
         "final_top_id": cs_full.trajectory_ids[final_top],
         "self_score": float(ratings_full[final_top]),
         "cross_scores": json.dumps({
-            str(p): float(ctx.gains[(p, cell.task_id)][final_top])
-            for p in ctx.persona_names if p != cell.persona and (p, cell.task_id) in ctx.gains
+            str(p): float(ctx.gains[(p, task)][final_top])
+            for p in ctx.persona_names if p != cell.persona and (p, task) in ctx.gains
         }),
-        "R": env.R_, "norm_w": env.norm_w,
+        "R": env.R_, "norm_w": env.norm_w, "seconds": time.perf_counter() - t0,
     }
     return CellResult(rounds, trace, summary)
 

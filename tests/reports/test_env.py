@@ -39,7 +39,7 @@ def test_an_env_loop_gives_the_study_rows(tiny_dataset, tmp_path, setting):
     task = "e01-eggs"
     cfg = load_config(setting["preset"], overrides=dict(
         algorithms=("tpp",), tasks=(task,), seeds=2, rounds=7, noises=(setting["noise"],),
-        alphas=(setting["alpha"],), subsample=setting["subsample"]))
+        alphas=(setting["alpha"],), subsample=setting["subsample"], min_pool=0))
     run_study(cfg, tiny_dataset, tmp_path / "run", workers=-1, record=False)
     study = read_rounds(tmp_path / "run")
     trace = read_trace(tmp_path / "run")

@@ -213,7 +213,9 @@ def test_on_a_context_stream_the_bound_is_within_a_small_factor_of_the_regret(po
 # 2. The reduced regret-bound preset
 
 REDUCED = dict(algorithms=("tpp",), alphas=(0.25, 1.0), noises=(0.0, 0.2), rounds=120, seeds=3,
-               seed=11)
+               seed=11, context="task", subsample=0, min_pool=0)
+"""The regret-bound preset, reduced, one task per cell (the tests below check per-task
+invariants; the preset's own context stream is tested in test_stream.py)."""
 
 
 @pytest.fixture(scope="module")
