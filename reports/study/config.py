@@ -145,6 +145,11 @@ class StudyConfig:
     focus: str | None = None
     """The learner the report compares every other one with (None: the first of
     ``algorithms`` that learns online, untrained, on all features -- TPP in the presets)."""
+    hindsight_seeds: int = 0
+    """0 (the default): the hyper-parameter chosen in hindsight is chosen on every seed. k > 0:
+    the grid is played on the first k seeds only, and the other seeds play the value chosen
+    on those -- a cheaper study, whose choice no longer sees the seeds it is applied to (only
+    with ``mmp_c_selection = "study"``)."""
     mmp_c_selection: str = "study"
     """How hyper-parameters are chosen in hindsight. ``study``: one value per learner and
     setting (user, persona, alpha, noise, feedback), the grid value with the best result over
@@ -203,7 +208,7 @@ class StudyConfig:
                 f"mmp_c_selection must be 'study' or 'cell', got {self.mmp_c_selection!r}")
         for name, low in (("rounds", 1), ("seeds", 1), ("seed", 0), ("max_tasks", 0),
                           ("subsample", 0), ("pretrain_rounds", 0), ("rerank_depth", 0),
-                          ("min_pool", 0)):
+                          ("min_pool", 0), ("hindsight_seeds", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
                 raise ConfigError(f"{name} must be an integer >= {low}, got {v!r}")
@@ -224,6 +229,11 @@ class StudyConfig:
                               f"{self.until_satisfied!r}")
         if self.subsample == 1:
             raise ConfigError("subsample must be 0 (whole set) or at least 2 candidates")
+        if self.hindsight_seeds and self.mmp_c_selection != "study":
+            raise ConfigError("hindsight_seeds needs mmp_c_selection = 'study'")
+        if self.hindsight_seeds >= self.seeds and self.hindsight_seeds:
+            raise ConfigError(f"hindsight_seeds ({self.hindsight_seeds}) must be fewer than "
+                              f"the seeds ({self.seeds}), or 0 for all")
         if self.context not in CONTEXTS:
             raise ConfigError(f"context must be one of {CONTEXTS}, got {self.context!r}")
         if self.context == "stream":

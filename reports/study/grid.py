@@ -40,6 +40,9 @@ class Cell:
     study chooses it over the whole study: each grid value is a cell of its own
     (``RUN/mmp-grid``) and the chosen one's rows are copied into the study's tables. None
     otherwise."""
+    chosen: bool = False
+    """``c`` is the value already chosen on the first seeds (``hindsight_seeds``): the cell
+    plays it and its rows go straight to the study's tables."""
 
     @property
     def key(self) -> str:
@@ -100,10 +103,40 @@ def build_grid(config: StudyConfig, task_ids: Sequence[str]) -> list[Cell]:
         cs: tuple[float | None, ...] = (None,)
         hind = config.hindsight(a)
         if hind is not None and config.mmp_c_selection == "study":
+            if s not in choosing_seeds(config):
+                continue  # played later, at the value chosen on the first seeds
             cs = hind[1]
         cells.extend(Cell(algorithm=a, user=config.user, persona=p, alpha=al, noise=n,
                           feedback=config.feedback, task_id=t, seed=s, c=c) for c in cs)
     return cells
 
 
-__all__ = ["Cell", "build_grid", "cell_personas", "study_tasks"]
+def choosing_seeds(config: StudyConfig) -> tuple[int, ...]:
+    """The seeds on which hyper-parameters are chosen in hindsight."""
+    seeds = config.seed_values()
+    return seeds[: config.hindsight_seeds] if config.hindsight_seeds else seeds
+
+
+def deferred_cells(config: StudyConfig, task_ids: Sequence[str],
+                   chosen: dict[str, float]) -> list[Cell]:
+    """With ``hindsight_seeds``: the cells of the other seeds, each at the value chosen for its
+    setting (``chosen``: ``{setting key: value}`` from
+    :func:`coactive.reports.study.hindsight.select_in_hindsight`)."""
+    if not config.hindsight_seeds:
+        return []
+    late = config.seed_values()[config.hindsight_seeds:]
+    tasks = (STREAM,) if config.context == STREAM else tuple(task_ids)
+    cells = []
+    for a, p, al, n, t, s in itertools.product(
+            config.algorithms, cell_personas(config), config.alphas, config.noises, tasks, late):
+        if config.hindsight(a) is None:
+            continue
+        key = "|".join(str(k) for k in (a, config.user, p, al, n, config.feedback))
+        cells.append(Cell(algorithm=a, user=config.user, persona=p, alpha=al, noise=n,
+                          feedback=config.feedback, task_id=t, seed=s, c=chosen[key],
+                          chosen=True))
+    return cells
+
+
+__all__ = ["Cell", "build_grid", "cell_personas", "choosing_seeds", "deferred_cells",
+           "study_tasks"]

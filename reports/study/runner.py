@@ -32,7 +32,7 @@ from coactive.learners.checks import check_learner, synthetic_candidate_sets
 from coactive.parallel import error_message, ray_map, ray_session
 from coactive.reports.study.config import RunSettings, StudyConfig, differing
 from coactive.reports.study.context import StudyContext, build_context
-from coactive.reports.study.grid import Cell
+from coactive.reports.study.grid import Cell, deferred_cells
 from coactive.reports.study.hindsight import grid_values, select_in_hindsight
 from coactive.reports.study.rounds import run_batch
 from coactive.reports.study.tables import (
@@ -135,30 +135,55 @@ def run_study(
     done = clean_partial(run).union(
         *(clean_partial(grid_dir(run, c)) for c in grid_values(config)))
     todo = [c for c in cells if c.key not in done]
-    total = len(cells)
-    finished = total - len(todo)
+    total = len(cells) + n_deferred(config, ctx)
+    finished = len(cells) - len(todo)
     if progress:
         progress(finished, total)
     start = time.perf_counter()
     ray_start = 0.0
-    if todo:
-        if settings.workers == -1:
-            for batch in batches(todo, max(1, settings.batch_size or 8)):
-                write_batch(run, batch_id(batch), run_batch(batch, ctx), batch)
-                finished += len(batch)
-                if progress:
-                    progress(finished, total)
-        else:
-            finished, ray_start = _run_on_ray(run, ctx, todo, settings, finished, total,
-                                              progress)
-    select_in_hindsight(run, config, ctx.user.capabilities.realisable)
+    finished, ray_start = _play_cells(run, ctx, todo, settings, finished, total, progress)
+    chosen = select_in_hindsight(run, config, ctx.user.capabilities.realisable)
+    # With hindsight_seeds, the other seeds play the values just chosen on the first ones.
+    late = [c for c in deferred_cells(config, ctx.test_ids, chosen) if c.key not in done]
+    finished += n_deferred(config, ctx) - len(late)
+    if late:
+        finished, more = _play_cells(run, ctx, late, settings, finished, total, progress)
+        ray_start += more
+    cells_run = len(todo) + len(late)
     seconds = time.perf_counter() - start - ray_start
     if settings.record:
         from coactive.reports.recording import record_study
 
         record_study(run, ctx)
-    return StudyRun(run=run, cells_total=total, cells_run=len(todo), seconds=seconds,
+    return StudyRun(run=run, cells_total=total, cells_run=cells_run, seconds=seconds,
                     ray_start_seconds=ray_start)
+
+
+def n_deferred(config: StudyConfig, ctx: StudyContext) -> int:
+    """How many cells play a value chosen on the first seeds (``hindsight_seeds``)."""
+    if not config.hindsight_seeds:
+        return 0
+    stub = dict.fromkeys(
+        ("|".join(str(k) for k in (a, config.user, p, al, n, config.feedback))
+         for a in config.algorithms for p in ctx.persona_names for al in config.alphas
+         for n in config.noises), 1.0)
+    return len(deferred_cells(config, ctx.test_ids, stub))
+
+
+def _play_cells(run: Path, ctx: StudyContext, todo: Sequence[Cell], settings: RunSettings,
+                finished: int, total: int,
+                progress: Callable[[int, int], None] | None) -> tuple[int, float]:
+    """Play ``todo`` in this process (``workers=-1``) or on Ray; (finished, Ray start s)."""
+    if not todo:
+        return finished, 0.0
+    if settings.workers == -1:
+        for batch in batches(todo, max(1, settings.batch_size or 8)):
+            write_batch(run, batch_id(batch), run_batch(batch, ctx), batch)
+            finished += len(batch)
+            if progress:
+                progress(finished, total)
+        return finished, 0.0
+    return _run_on_ray(run, ctx, todo, settings, finished, total, progress)
 
 
 def _run_on_ray(run: Path, ctx: StudyContext, todo: Sequence[Cell], settings: RunSettings,

@@ -64,11 +64,12 @@ def write_batch(run: Path, batch_id: str, results: Sequence[Any], cells: Sequenc
     """Write a batch's rows; cells of a study-level hindsight grid go to ``RUN/mmp-grid``."""
     by_c: dict[float, list[Any]] = {}
     for res, cell in zip(results, cells, strict=True):
-        if cell.c is not None:
+        if cell.c is not None and not cell.chosen:
             by_c.setdefault(cell.c, []).append(res)
     for c, grid in by_c.items():
         write_tables(grid_dir(run, c), batch_id, grid)
-    main = [res for res, cell in zip(results, cells, strict=True) if cell.c is None]
+    main = [res for res, cell in zip(results, cells, strict=True)
+            if cell.c is None or cell.chosen]
     if main:
         write_tables(run, batch_id, main)
 

@@ -315,3 +315,27 @@ def test_per_cell_hindsight_keeps_each_cells_best(tiny_dataset, tmp_path):
     cells = read_cells(tmp_path / "pc")
     assert set(cells["C"]) <= set(SMALL_TABLE1["mmp_c_grid"])
     assert not (tmp_path / "pc" / "mmp-grid").exists()
+
+
+def test_hindsight_on_the_first_seeds_only(tiny_dataset, tmp_path):
+    """hindsight_seeds = 1: the C grid is played on the first seed, the other seeds play the C
+    chosen there (cheaper: one MMP-online cell per cell of the study beyond the first seed)."""
+    from coactive.reports.study import MMP_GRID_DIR
+
+    over = {**SMALL_TABLE1, "algorithms": ("tpp", "mmp-online"), "hindsight_seeds": 1,
+            "rounds": 5}
+    res = run_preset("table1", over, tiny_dataset, tmp_path / "h")
+    seeds = load_config("table1", overrides={k: v for k, v in over.items()}).seed_values()
+    n_tasks = len(BASE)
+    # tpp: 3 seeds x 3 tasks; mmp: 2 C x 1 seed x 3 tasks on the grid + 2 seeds x 3 tasks after
+    assert res.cells_total == res.cells_run == 9 + 2 * n_tasks + 2 * n_tasks
+    cells = read_cells(tmp_path / "h")
+    mmp = cells[cells["algorithm"] == "mmp-online"]
+    assert sorted(mmp["seed"]) == sorted(list(seeds) * n_tasks)
+    assert mmp["C"].nunique() == 1  # one C for the setting, chosen on the first seed
+    for c in SMALL_TABLE1["mmp_c_grid"]:
+        grid = read_cells(tmp_path / "h" / MMP_GRID_DIR / f"C={c:g}")
+        assert set(grid["seed"]) == {seeds[0]}
+    assert run_preset("table1", over, tiny_dataset, tmp_path / "h").cells_run == 0  # resume
+    with pytest.raises(ConfigError, match="fewer than the seeds"):
+        load_config("table1", overrides={"hindsight_seeds": 10})
