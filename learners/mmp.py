@@ -10,17 +10,24 @@ with Delta(ybar, y) = ||phi(ybar) - phi(y)||_2 (the paper's closeness of traject
 w0 = 0, or the pre-trained ``initial_weights``. ybar_i itself is one of the labels (Delta 0),
 so xi_i >= 0; a zero-G feedback ybar need not be in Y_i.
 
-Solver: block-coordinate Frank-Wolfe on the dual (Lacoste-Julien et al., ICML 2013) with
-pairwise steps (mass moves from the least to the most violated label of a block, like SMO; it
-converges linearly where plain Frank-Wolfe zig-zags), one block per feedback. In this C-scaled
-form a block's dual point (a convex combination of C (phi(ybar_i) - phi(y))) does not depend
-on how many examples there are, so when feedback
-i + 1 arrives every old block stays dual-feasible: the solver is warm-started from the previous
-round's w and blocks, the new block starts at "ybar_i is right" (contributes 0), and a round runs
-at most ``max_passes`` passes over the blocks, each pass costing sum_i |Y_i| x dim. A round's
-cost therefore grows at most linearly in the number of past feedbacks, and less when the
-duality gap falls below ``tol`` (relative) early. The duality gap bounds the primal
-sub-optimality, so ``duality_gap_`` says how exact each round's solve was.
+Which labels: ``constraints`` (an ablation of issue 12; the default is the paper's) makes Y_i
+all candidates of the set (``all``), only the trajectory that was shown (``shown``), or the
+candidates shown to the user: the learner's own top ``top_k`` of the set at update time, the
+re-rank list a user watches, with the shown one always among them (``top-k``).
+
+Solvers (:mod:`coactive.learners._mmp_solver`), both on the same dual and warm-started across
+rounds: ``bcfw`` (the default and the reference) is block-coordinate pairwise Frank-Wolfe
+(Lacoste-Julien et al., ICML 2013; mass moves from the least to the most violated label of a
+block, like SMO, which converges linearly where plain Frank-Wolfe zig-zags), one block per
+feedback, every pass over all labels. ``working-set`` takes the same steps on a small working
+set of labels per block in a compiled loop, with a full pass over all labels (one product)
+to price labels and measure the exact duality gap. In this C-scaled form a block's dual point
+(a convex combination of C (phi(ybar_i) - phi(y))) does not depend on how many examples there
+are, so when feedback i + 1 arrives every old block stays dual-feasible: the new block starts
+at "ybar_i is right" (contributes 0), and a round runs at most ``max_passes`` passes over all
+labels (``None``: no cap), stopping early when the duality gap falls below ``tol`` times the
+primal. The duality gap bounds the primal sub-optimality, so ``duality_gap_`` says how exact
+each round's solve was.
 
 C is chosen in hindsight by the study runner (the paper does so to favour MMP-online):
 :meth:`MMPOnline.select_C_in_hindsight` runs a study once per C of a grid and keeps the best.
@@ -29,12 +36,12 @@ C is chosen in hindsight by the study runner (the paper does so to favour MMP-on
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 
 import numpy as np
 
 from coactive.datasets.candidates import CandidateSet
 from coactive.errors import ConfigError
+from coactive.learners._mmp_solver import SOLVERS, Blocks
 from coactive.learners.base import Learner, check_feedback, resolve_initial_weights
 from coactive.simulation.feature_layout import group_slice
 
@@ -42,20 +49,8 @@ C_GRID: tuple[float, ...] = (1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2)
 """The default grid for choosing C in hindsight."""
 
 
-@dataclass
-class _Block:
-    """One feedback example: its labels' feature differences and losses, and its dual point."""
-
-    psi: np.ndarray
-    """(m, dim) phi(ybar) - phi(y) for every label y (the last row is ybar itself: zeros)."""
-    loss: np.ndarray
-    """(m,) Delta(ybar, y) - w0.psi(y): the margin each label must be beaten by, net of w0."""
-    alpha: np.ndarray
-    """(m,) dual weights on the labels, on the simplex (the dual variables divided by C)."""
-    v: np.ndarray
-    """(dim,) this block's share of v = w - w0: C alpha @ psi."""
-    ell: float
-    """This block's share of the dual's linear term: C alpha @ loss."""
+CONSTRAINTS: tuple[str, ...] = ("all", "top-k", "shown")
+"""Which labels each feedback's margin constraints are against (module docstring)."""
 
 
 class MMPOnline(Learner):
@@ -70,17 +65,29 @@ class MMPOnline(Learner):
     initial_weights:
         w0 the solution is regularised towards (pre-trained variant); None means 0.
     max_passes:
-        At most this many passes over the examples per round (bounds a round's cost).
+        At most this many passes over all labels of all examples per round (bounds a round's
+        cost); None: no cap, a round runs until the duality gap is at most ``tol`` of the
+        primal (then ``tol`` must be > 0).
     tol:
         Stop a round early when the duality gap is at most ``tol`` times the primal objective.
+    solver:
+        ``bcfw`` (the reference) or ``working-set`` (module docstring).
+    constraints:
+        ``all`` candidates of the set, the ``top-k`` of the learner's ranking, or the ``shown``
+        trajectory only: the labels each feedback's margin constraints are against.
+    top_k:
+        With ``constraints="top-k"``, how many of the learner's top candidates (the list the
+        user watches) the constraints are against.
 
     Attributes
     ----------
     w_ : (dim,) weights after the last round.
     n_updates_ : number of feedback examples trained on.
+    blocks_ : the examples and their dual weights (:class:`~._mmp_solver.Blocks`).
     duality_gap_ : the duality gap after the last round (>= primal - optimum).
     primal_ : the primal objective after the last round.
-    passes_ : passes the last round took.
+    passes_ : passes over all labels the last round took.
+    inner_passes_ : working-set passes the last round took (0 for ``bcfw``).
     pretrained_ : True after :meth:`fit_feedback`.
     """
 
@@ -91,14 +98,20 @@ class MMPOnline(Learner):
         C: float = 1.0,
         features: str = "all",
         initial_weights=None,
-        max_passes: int = 10,
+        max_passes: int | None = 10,
         tol: float = 1e-3,
+        solver: str = "bcfw",
+        constraints: str = "all",
+        top_k: int = 5,
     ):
         self.C = C
         self.features = features
         self.initial_weights = initial_weights
         self.max_passes = max_passes
         self.tol = tol
+        self.solver = solver
+        self.constraints = constraints
+        self.top_k = top_k
 
     @property
     def name(self) -> str:
@@ -112,14 +125,42 @@ class MMPOnline(Learner):
         return np.zeros(sl.stop - sl.start) if w0 is None else w0
 
     def _validate(self) -> None:
-        if not (isinstance(self.C, (int, float)) and np.isfinite(self.C) and self.C > 0):
+        if not (
+            isinstance(self.C, (int, float, np.integer, np.floating))
+            and not isinstance(self.C, bool)
+            and np.isfinite(self.C)
+            and self.C > 0
+        ):
             raise ConfigError(f"MMPOnline: C must be a positive number, got {self.C!r}")
-        if not (isinstance(self.max_passes, (int, np.integer)) and self.max_passes >= 1):
+        if self.max_passes is not None and not (
+            isinstance(self.max_passes, (int, np.integer))
+            and not isinstance(self.max_passes, bool)
+            and self.max_passes >= 1
+        ):
             raise ConfigError(
-                f"MMPOnline: max_passes must be an integer >= 1, got {self.max_passes!r}"
+                f"MMPOnline: max_passes must be an integer >= 1 or None, got {self.max_passes!r}"
             )
-        if not (self.tol >= 0):
-            raise ConfigError(f"MMPOnline: tol must be >= 0, got {self.tol!r}")
+        if not (isinstance(self.tol, (int, float, np.integer, np.floating)) and self.tol >= 0):
+            raise ConfigError(f"MMPOnline: tol must be a number >= 0, got {self.tol!r}")
+        if self.max_passes is None and not self.tol > 0:
+            raise ConfigError(
+                "MMPOnline: max_passes=None runs until the duality gap is at most tol of the "
+                f"primal, so tol must be > 0, got {self.tol!r}"
+            )
+        if self.solver not in SOLVERS:
+            raise ConfigError(
+                f"MMPOnline: solver must be one of {tuple(SOLVERS)}, got {self.solver!r}"
+            )
+        if self.constraints not in CONSTRAINTS:
+            raise ConfigError(
+                f"MMPOnline: constraints must be one of {CONSTRAINTS}, got {self.constraints!r}"
+            )
+        if not (
+            isinstance(self.top_k, (int, np.integer))
+            and not isinstance(self.top_k, bool)
+            and self.top_k >= 1
+        ):
+            raise ConfigError(f"MMPOnline: top_k must be an integer >= 1, got {self.top_k!r}")
 
     @property
     def weights(self) -> np.ndarray:
@@ -130,82 +171,61 @@ class MMPOnline(Learner):
         w = self.w_ if hasattr(self, "w_") else self._w0()
         return cs.phi[:, group_slice(self.features)] @ w
 
+    def _labels(self, cs: CandidateSet, shown: int) -> np.ndarray:
+        """Indices of the candidates this feedback's constraints are against (before ybar)."""
+        if self.constraints == "all":
+            return np.arange(cs.n)
+        if self.constraints == "shown":
+            return np.array([shown])
+        # The list the user watched: the learner's own top k now, before it learns; the shown
+        # one (normally the top) is always in it.
+        top = self.rank(cs)[: int(self.top_k)]
+        return top if shown in top else np.append(top, shown)
+
     def update(self, cs: CandidateSet, shown: int, feedback_phi: np.ndarray) -> MMPOnline:
+        self._add_example(cs, shown, feedback_phi)
+        self._solve()
+        return self
+
+    def _add_example(self, cs: CandidateSet, shown: int, feedback_phi: np.ndarray) -> None:
+        """Add one feedback's block without solving (``update`` is this and then a solve; the
+        benchmark and tests add many blocks to time or check one cold solve)."""
         shown, fb = check_feedback(cs, shown, feedback_phi)
         if not hasattr(self, "w_"):
             self._validate()
             self.w0_ = self._w0()
             self.w_ = self.w0_.copy()
-            self.blocks_: list[_Block] = []
+            self.blocks_ = Blocks(len(self.w0_))
             self.n_updates_ = 0
         sl = group_slice(self.features)
-        labels = np.vstack([cs.phi[:, sl], fb[sl][None, :]])
+        labels = np.vstack([cs.phi[self._labels(cs, shown), sl], fb[sl][None, :]])
         psi = fb[sl][None, :] - labels
         psi[-1] = 0.0  # ybar itself, exactly
         # The margin (loss) is measured on the learner's own features, the space it ranks in.
         delta = np.linalg.norm(psi, axis=1)
-        alpha = np.zeros(len(psi))
-        alpha[-1] = 1.0  # "ybar is right": the block starts contributing nothing
-        self.blocks_.append(
-            _Block(
-                psi=psi,
-                loss=delta - psi @ self.w0_,
-                alpha=alpha,
-                v=np.zeros_like(self.w0_),
-                ell=0.0,
-            )
-        )
+        self.blocks_.add(psi, delta - psi @ self.w0_)
         self.n_updates_ += 1
-        self._solve()
-        return self
 
     def _solve(self) -> None:
-        """Warm-started block-coordinate pairwise Frank-Wolfe passes (module docstring)."""
-        C = float(self.C)
-        v = self.w_ - self.w0_
-        passes = 0
-        for passes in range(1, int(self.max_passes) + 1):  # noqa: B007 (recorded below)
-            gap = hinge = 0.0
-            for b in self.blocks_:
-                # Loss-augmented argmax: the most violated label of this example ...
-                viol = b.loss - b.psi @ v
-                s = int(np.argmax(viol))
-                hinge += max(float(viol[s]), 0.0)
-                # ... and, among labels holding dual mass, the least violated one.
-                support = np.flatnonzero(b.alpha > 0.0)
-                a = int(support[np.argmin(viol[support])])
-                # Frank-Wolfe gap of this block: how far its dual point is from optimal.
-                gap += max(C * viol[s] - (b.ell - v @ b.v), 0.0)
-                gain = C * (viol[s] - viol[a])
-                if s == a or gain <= 0.0:
-                    continue
-                d = C * (b.psi[s] - b.psi[a])
-                dd = float(d @ d)
-                step = b.alpha[a] if dd <= 0.0 else min(b.alpha[a], gain / dd)
-                # Move dual mass `step` from label a to label s (an SMO-like pair step).
-                b.alpha[a] -= step
-                b.alpha[s] += step
-                v = v + step * d
-                b.v = b.v + step * d
-                b.ell += step * C * (b.loss[s] - b.loss[a])
-            # Gap and hinge are measured as the pass went (the usual BCFW estimate); the final
-            # primal and duality gap below are exact.
-            primal = 0.5 * float(v @ v) + C * hinge
-            if gap <= self.tol * max(primal, 1e-12):
-                break
-        self.w_ = self.w0_ + v
-        hinge = sum(max(float(np.max(b.loss - b.psi @ v)), 0.0) for b in self.blocks_)
-        self.primal_ = 0.5 * float(v @ v) + C * hinge
-        ell = sum(b.ell for b in self.blocks_)
-        self.duality_gap_ = float(self.primal_ - (ell - 0.5 * float(v @ v)))
-        self.passes_ = passes
+        """One round: the chosen solver, warm-started from the previous round (module docstring)."""
+        res = SOLVERS[self.solver](
+            self.blocks_,
+            self.w_ - self.w0_,
+            float(self.C),
+            float(self.tol),
+            None if self.max_passes is None else int(self.max_passes),
+        )
+        self.w_ = self.w0_ + res.v
+        self.primal_ = res.primal
+        self.duality_gap_ = res.gap
+        self.passes_ = res.passes
+        self.inner_passes_ = res.inner_passes
 
     def slacks(self) -> np.ndarray:
         """(n_updates,) xi_i = max(0, max_y Delta - w.(phi(ybar_i) - phi(y))) at the current w."""
         if not hasattr(self, "w_"):
             return np.zeros(0)
-        v = self.w_ - self.w0_
-        return np.array([max(0.0, float(np.max(b.loss - b.psi @ v))) for b in self.blocks_])
+        return self.blocks_.slacks(self.w_ - self.w0_)
 
     def fit_feedback(self, history) -> MMPOnline:
         super().fit_feedback(history)
@@ -233,4 +253,4 @@ class MMPOnline(Learner):
         return min(c for c, r in results.items() if r == best), results
 
 
-__all__ = ["C_GRID", "MMPOnline"]
+__all__ = ["CONSTRAINTS", "C_GRID", "MMPOnline"]
