@@ -42,21 +42,18 @@ def working_set_pass(
     A: np.ndarray,
     W: np.ndarray,
     woff: np.ndarray,
-    order: np.ndarray,
     v: np.ndarray,
     C: float,
-    block_gap: np.ndarray,
 ) -> tuple[float, int]:
-    """One pass of pairwise Frank-Wolfe steps over the blocks ``order``, each restricted to its
+    """One pass of pairwise Frank-Wolfe steps over every block, each restricted to its
     working set: block b's labels are the rows ``W[woff[b]:woff[b+1]]`` of P (psi) and L
     (loss), and every row holding dual mass (A > 0) must be among them.
 
     Per block: the violations ``L - P @ v`` of its working rows, then one pairwise step from
     the least violated label holding mass to the most violated one, with the exact line
     search of the dual (as in the reference solver). ``A`` and ``v`` are updated in place.
-    Each visited block's working-set gap (before its step) goes to ``block_gap[b]``. Returns
-    the sum of those gaps (over a pass of all blocks: the usual block-coordinate estimate of
-    the working set's duality gap) and the number of steps taken.
+    Returns the working-set duality gap measured as the pass went (each block's before its
+    step: the usual block-coordinate estimate) and the number of steps taken.
     """
     d = P.shape[1]
     n_blocks = len(woff) - 1
@@ -66,7 +63,7 @@ def working_set_pass(
     x = np.empty(kmax)
     gap = 0.0
     steps = 0
-    for b in order:
+    for b in range(n_blocks):
         w0 = woff[b]
         k = woff[b + 1] - w0
         si = 0
@@ -83,9 +80,9 @@ def working_set_pass(
                 if x[i] < amin:
                     amin = x[i]
                     ai = i
-        g = max(C * (x[si] - av), 0.0)
-        block_gap[b] = g
-        gap += g
+        g = C * (x[si] - av)
+        if g > 0.0:
+            gap += g
         gain = C * (x[si] - amin)
         if ai < 0 or si == ai or gain <= 0.0:
             continue

@@ -263,8 +263,6 @@ def solve_working_set(
     starts = np.asarray(blocks.offsets[:-1], dtype=np.int64)
     rows = np.asarray(blocks.offsets, dtype=np.int64)
     n_passes = max_passes if max_passes is not None else np.iinfo(np.int64).max
-    every = np.arange(blocks.n_blocks, dtype=np.int64)
-    block_gap = np.zeros(blocks.n_blocks)
     passes = inner = 0
     while True:
         support = np.flatnonzero(alpha > 0.0)
@@ -282,9 +280,7 @@ def solve_working_set(
         target = max(_INNER_FRACTION * gap, 0.5 * tol * primal)
         moved = 0
         for _ in range(_MAX_INNER):
-            ws_gap, steps = working_set_pass(
-                blocks.psi, blocks.loss, alpha, W, woff, every, v, C, block_gap
-            )
+            ws_gap, steps = working_set_pass(blocks.psi, blocks.loss, alpha, W, woff, v, C)
             inner += 1
             moved += steps
             if ws_gap <= target or steps == 0:

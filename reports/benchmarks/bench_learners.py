@@ -10,12 +10,24 @@
   ratings 1-5, 16 tasks), beside scikit-learn's LinearSVC on the same objective over the
   explicit pairwise differences (target: no slower, and under 1 s). Both objectives are printed
   so that the speed is not bought with a worse solution.
-- MMP-online: time of one round (an update, which retrains on all past feedback) after 10, 20,
-  40 and 80 feedbacks, with ``tol=0`` so that every round runs all ``max_passes`` passes (the
-  worst case; with the default tolerance rounds often stop after a pass or two, which makes the
-  figure jump about). Printed per checkpoint: the ratio to the 10-feedback round, and that ratio
-  divided by the growth in feedbacks (1 for linear growth, k/10 for quadratic; target: at most
-  1.5, leaving room for cache effects and a shared machine), with the ratio per doubling.
+- MMP-online's solvers on one problem: 400 past feedbacks (81 candidates each, so 82 labels
+  with ybar, 219 features, C = 1), solved from scratch without a pass cap until the duality gap
+  is at most 1e-4 of the primal, by today's BCFW (the reference) and by the working-set solver
+  (``solver="working-set"``), on identical data in this process (target: the working set at
+  least 5x faster, both gaps within the tolerance and the two primals within it of each other;
+  printed: both primals, gaps and passes). The working-set solver's first use in a process
+  (loading its compiled loop from numba's cache, or compiling it) is timed apart and printed.
+- MMP-online, reference: time of one round (an update, which retrains on all past feedback)
+  after 10, 20, 40 and 80 feedbacks, with ``tol=0`` so that every round runs all ``max_passes``
+  passes (the worst case; with the default tolerance rounds often stop after a pass or two,
+  which makes the figure jump about). Printed per checkpoint: the ratio to the 10-feedback
+  round, and that ratio divided by the growth in feedbacks (1 for linear growth, k/10 for
+  quadratic; target: at most 1.5, leaving room for cache effects and a shared machine), with
+  the ratio per doubling.
+- MMP-online, a study cell's rounds: cost per round (mean of the 10 rounds before each of 50,
+  100 and 200 feedbacks, warm-started as in a study) and the mean relative duality gap over
+  the rounds, for today's default (BCFW, 10 passes, tol 1e-3), the working set with the same
+  cap, and the working set without a cap (every round to 1e-3 of the primal). For the record.
 
 Inputs are synthetic (Gaussian phi, a hidden linear user), so the figures measure the learners.
 """
@@ -32,6 +44,8 @@ from coactive.reports.bench import BenchResult, timeit
 N_RANK = 1000
 N_TASKS, N_PER_TASK = 16, 81  # 1296 candidates: the paper's 1300 labelled trajectories
 MMP_ROUNDS = (10, 20, 40, 80)
+MMP_SOLVE_FEEDBACKS, MMP_SOLVE_TOL = 400, 1e-4
+MMP_CELL_ROUNDS = (50, 100, 200)
 
 
 def _sets(rng: np.random.Generator, n_sets: int, n: int):
@@ -182,7 +196,7 @@ def _bench_mmp(rng: np.random.Generator) -> list[BenchResult]:
     base = MMP_ROUNDS[0]
     out = [
         BenchResult(
-            f"MMP-online round with {base} past feedbacks",
+            f"MMP-online round with {base} past feedbacks, BCFW",
             per_round[base] * 1e3,
             "ms",
             note=f"{mmp.max_passes} passes",
@@ -193,7 +207,7 @@ def _bench_mmp(rng: np.random.Generator) -> list[BenchResult]:
         norm = ratio / (t / base)
         out.append(
             BenchResult(
-                f"MMP-online round with {t} past feedbacks",
+                f"MMP-online round with {t} past feedbacks, BCFW",
                 per_round[t] * 1e3,
                 "ms",
                 f"round with {base}",
@@ -208,13 +222,124 @@ def _bench_mmp(rng: np.random.Generator) -> list[BenchResult]:
     return out
 
 
+def _mmp_stream(rng: np.random.Generator, n: int):
+    """n rounds of re-rank feedback on fresh sets of 81: the best by a hidden linear user's noisy
+    scores (noise, so that the problem is not separable and slacks stay active)."""
+    sets = _sets(rng, n, N_PER_TASK)
+    w_star = rng.normal(size=sets[0].phi.shape[1])
+    return [
+        (cs, cs.phi[int(np.argmax(cs.phi @ w_star + rng.normal(scale=3.0, size=cs.n)))])
+        for cs in sets
+    ]
+
+
+def _bench_mmp_solve(rng: np.random.Generator) -> list[BenchResult]:
+    from coactive.learners import MMPOnline
+
+    stream = _mmp_stream(rng, MMP_SOLVE_FEEDBACKS)
+    t0 = time.perf_counter()
+    first = MMPOnline(solver="working-set").update(stream[0][0], 0, stream[0][1])
+    t_first = time.perf_counter() - t0
+    del first
+
+    def unsolved(solver: str) -> MMPOnline:
+        """Every example but the last added, none solved: the last update solves from scratch."""
+        m = MMPOnline(C=1.0, max_passes=None, tol=MMP_SOLVE_TOL, solver=solver)
+        for cs, fb in stream[:-1]:
+            m._add_example(cs, 0, fb)
+        return m
+
+    def solve(m: MMPOnline) -> tuple[MMPOnline, float]:
+        cs, fb = stream[-1]
+        t0 = time.perf_counter()
+        m.update(cs, 0, fb)
+        return m, time.perf_counter() - t0
+
+    runs = [solve(unsolved("working-set")) for _ in range(3)]
+    new, t_new = runs[0][0], float(np.median([t for _, t in runs]))
+    ref, t_ref = solve(unsolved("bcfw"))
+    speedup = t_ref / t_new
+    tol_ref, tol_new = MMP_SOLVE_TOL * ref.primal_, MMP_SOLVE_TOL * new.primal_
+    exact = ref.duality_gap_ <= tol_ref and new.duality_gap_ <= tol_new
+    agree = abs(new.primal_ - ref.primal_) <= max(tol_ref, tol_new)
+    labels = new.blocks_.n_rows
+    return [
+        BenchResult(
+            f"MMP-online solve to gap <= {MMP_SOLVE_TOL:g} of the primal, {MMP_SOLVE_FEEDBACKS} "
+            f"feedbacks ({labels} labels x {new.w_.size}), working set",
+            t_new,
+            "s",
+            "today's BCFW, no pass cap",
+            t_ref,
+            speedup,
+            "speedup >= 5, both gaps <= tol, primals within tol",
+            speedup >= 5.0 and exact and agree,
+            note=f"primal {new.primal_:.6f} gap {new.duality_gap_:.3g} "
+            f"({new.duality_gap_ / new.primal_:.2g}), {new.passes_} full + "
+            f"{new.inner_passes_} working-set passes; reference primal {ref.primal_:.6f} "
+            f"gap {ref.duality_gap_:.3g} ({ref.duality_gap_ / ref.primal_:.2g}), "
+            f"{ref.passes_} passes; |difference| {abs(new.primal_ - ref.primal_):.3g}",
+        ),
+        BenchResult(
+            "MMP-online working set, first use in a process",
+            t_first,
+            "s",
+            note="loads the compiled loop from numba's cache (compiles it when there is none)",
+        ),
+    ]
+
+
+def _bench_mmp_cell(rng: np.random.Generator) -> list[BenchResult]:
+    from coactive.learners import MMPOnline
+
+    stream = _mmp_stream(rng, max(MMP_CELL_ROUNDS))
+    variants = {
+        "BCFW, 10 passes (default)": {},
+        "working set, 10 passes": {"solver": "working-set"},
+        "working set, no cap": {"solver": "working-set", "max_passes": None},
+    }
+    out, base = [], None
+    for label, params in variants.items():
+        m = MMPOnline(C=1.0, tol=1e-3, **params)
+        times, gaps = [], []
+        for cs, fb in stream:
+            t0 = time.perf_counter()
+            m.update(cs, int(m.rank(cs)[0]), fb)
+            times.append(time.perf_counter() - t0)
+            gaps.append(m.duality_gap_ / m.primal_)
+        per = {k: float(np.mean(times[k - 10 : k])) for k in MMP_CELL_ROUNDS}
+        last = max(MMP_CELL_ROUNDS)
+        base = per if base is None else base
+        out.append(
+            BenchResult(
+                f"MMP-online round with {last} past feedbacks, {label}",
+                per[last] * 1e3,
+                "ms",
+                "default" if per is not base else "",
+                None if per is base else base[last] * 1e3,
+                None if per is base else per[last] / base[last],
+                note="per round at "
+                + ", ".join(f"{k}: {per[k] * 1e3:.1f} ms" for k in MMP_CELL_ROUNDS)
+                + f"; {len(stream)} rounds {sum(times):.2f} s; mean relative gap "
+                f"{np.mean(gaps):.2g}, last {gaps[-1]:.2g}",
+            )
+        )
+    return out
+
+
 def run() -> list[BenchResult]:
     from threadpoolctl import threadpool_limits
 
     rng = np.random.default_rng(20131205)
     # One core, as the rest of ``make bench`` measures (and as the study runs per Ray worker).
     with threadpool_limits(limits=1, user_api="blas"):
-        return [*_bench_tpp(rng), *_bench_oracle(rng), *_bench_mmp(rng)]
+        return [
+            *_bench_tpp(rng),
+            *_bench_oracle(rng),
+            *_bench_mmp_solve(rng),
+            *_bench_mmp(rng),
+            *_bench_mmp_cell(rng),
+        ]
 
 
 __all__ = ["run"]
