@@ -197,6 +197,7 @@ def solve_bcfw(
     while passes < n_passes:
         passes += 1
         gap = hinge = 0.0
+        moved = False
         for i, (o0, o1) in enumerate(spans):
             psi, loss, alpha = psi_all[o0:o1], loss_all[o0:o1], alpha_all[o0:o1]
             # Loss-augmented argmax: the most violated label of this example ...
@@ -217,6 +218,7 @@ def solve_bcfw(
             # Move dual mass `step` from label a to label s (an SMO-like pair step).
             alpha[a] -= step
             alpha[s] += step
+            moved = True
             v = v + step * d
             vb[i] = vb[i] + step * d
             ellb[i] += step * C * (loss[s] - loss[a])
@@ -229,6 +231,8 @@ def solve_bcfw(
             primal, exact, _ = _reference_objectives(blocks, v, C)
             if exact <= tol * max(primal, 1e-12):
                 break
+        if max_passes is None and not moved:
+            break  # nothing moved: more passes would repeat this one (rounding has the last word)
     primal, gap, _ = _reference_objectives(blocks, v, C)
     return SolveResult(v=v, primal=primal, gap=gap, passes=passes)
 
@@ -254,8 +258,9 @@ def solve_working_set(
     the gap is at most ``tol`` times the primal, or after ``max_passes`` rounds. Otherwise each
     block's working set becomes its labels holding dual mass plus its most violated label, and
     compiled working-set passes run until their gap is a tenth of the full pass's (or half the
-    tolerance). v is recomputed from the dual weights at every full pass, so that the rounding
-    of many small steps does not build up in it.
+    tolerance). The warm start is the dual weights: v is recomputed from them at every full
+    pass (the ``v`` passed in is not used), so that the rounding of many small steps does not
+    build up in it.
     """
     from coactive.learners._mmp_kernels import working_set_pass
 
@@ -264,12 +269,18 @@ def solve_working_set(
     rows = np.asarray(blocks.offsets, dtype=np.int64)
     n_passes = max_passes if max_passes is not None else np.iinfo(np.int64).max
     passes = inner = 0
+    dual = -np.inf
     while True:
         support = np.flatnonzero(alpha > 0.0)
         v = C * (alpha[support] @ blocks.psi[support])
         primal, gap, viol = blocks.objectives(v, C)
         if gap <= tol * max(primal, 1e-12) or passes >= n_passes:
             break
+        # Pairwise steps with an exact line search only ever raise the dual: when a round did
+        # not, rounding has the last word and more rounds would not help (nor loop forever).
+        if primal - gap <= dual:
+            break
+        dual = primal - gap
         passes += 1
         # Working sets: the support plus each block's most violated label.
         in_ws = alpha > 0.0
@@ -278,15 +289,11 @@ def solve_working_set(
         W = np.flatnonzero(in_ws).astype(np.int64)
         woff = np.searchsorted(W, rows).astype(np.int64)
         target = max(_INNER_FRACTION * gap, 0.5 * tol * primal)
-        moved = 0
         for _ in range(_MAX_INNER):
             ws_gap, steps = working_set_pass(blocks.psi, blocks.loss, alpha, W, woff, v, C)
             inner += 1
-            moved += steps
             if ws_gap <= target or steps == 0:
                 break
-        if moved == 0:
-            break  # nothing left to move at this precision: the full pass above is final
     return SolveResult(v=v, primal=primal, gap=gap, passes=passes, inner_passes=inner)
 
 
