@@ -30,6 +30,31 @@
   cap, and the working set without a cap (every round to 1e-3 of the primal). For the record.
 
 Inputs are synthetic (Gaussian phi, a hidden linear user), so the figures measure the learners.
+
+Routes measured for MMP-online's solver (issue 13), on the 400-feedback problem at C = 1 to a
+gap of 1e-4, CPU seconds of one process on this 2-core machine while others ran (so only
+ratios mean much); today's BCFW took 23-26 s (1783 passes):
+- compiling today's loop as it is (numba): 16 s (1.5x); a full pass reads all 57 MB of psi,
+  so it is bound by memory, and BCFW needs ~1500 of them.
+- gap sampling on the full problem (Osokin et al. 2016: blocks drawn in proportion to their
+  last gaps, every tenth pass cyclic): 708k block visits against 587k cyclic, no fewer; its
+  9 s against 16 s came from revisiting cached blocks.
+- working sets (shipped): each block's support plus its most violated label, compiled; 13-18
+  full passes and 2000-2900 working-set passes, 0.4-0.5 s (about 50x). Variants, all slower:
+  keeping labels that lost their mass (0.99 s against 0.45), adding each block's 3 most
+  violated (1.1 s), 2 or 5 pairwise steps per block visit with the block's scores kept up to
+  date (20% fewer passes, 0.47 and 1.3 s), visiting only the blocks whose gap is above the
+  mean or drawing them by gap (1.2-2.3 s: many more full passes), random or alternating
+  orders (no gain).
+- the working-set loop in numpy: 7 ms a working-set pass against 0.12 ms compiled.
+- every block's pairwise step at once with one exact line search (vectorised, numpy): after
+  300 iterations (1.6 s) the gap is still 64% of the primal (it is plain batch Frank-Wolfe).
+- conjugate gradients on the support's face between working-set passes (GPCG-like, numpy):
+  warm rounds 1.3-2.8x faster, cold solves slower; not shipped.
+At C = 0.1 the working set took 0.14 s against 8.3 s, at C = 10 about 4 s against 640 s.
+Warm-started rounds (a study cell) are another matter: one new block disturbs the whole dual,
+and a 400-round cell to a 1e-3 gap every round costs about what today's capped 10 passes cost
+(25 s against 21 s), though those leave a mean relative gap of 8% (see the cell lines).
 """
 
 from __future__ import annotations
