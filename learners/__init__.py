@@ -24,9 +24,10 @@ from coactive.learners.registry import (
     unregister,
 )
 from coactive.learners.scaling import FeatureScaler
-from coactive.learners.tpp import TPP
+from coactive.learners.tpp import TPP, AveragedTPP
 
 __all__ = [
+    "AveragedTPP",
     "LEARNER_NAMES",
     "TPP",
     "FeatureScaler",

@@ -41,7 +41,7 @@ from coactive.learners.base import Learner, LearnerCapabilities
 from coactive.learners.baselines import Geometric, ManualPlanner, PlannerFirst
 from coactive.learners.mmp import MMPOnline
 from coactive.learners.oracle import OracleSVM
-from coactive.learners.tpp import TPP
+from coactive.learners.tpp import TPP, AveragedTPP
 from coactive.simulation.feature_layout import GROUP_NAMES
 
 ENTRY_POINT_GROUP = "coactive.learners"
@@ -259,8 +259,22 @@ def _register_built_ins() -> None:
     for g in GROUP_NAMES:
         register(f"tpp:{g}", TPP, label=f"TPP, {group_labels.get(g, g)}", kwargs={"features": g},
                  family="tpp", features=g, description=f"TPP on the {g} features only", **b)
+    register("tpp-averaged", AveragedTPP, label="TPP averaged",
+             description="TPP ranking with the mean of its weights over the updates", **b)
     register("mmp-online", MMPOnline, label="MMP-online",
              description="a structural SVM (maximum margin planning) retrained every round", **b)
+    # Ablations of MMP-online (issue 12): how it is solved, and what each feedback beats.
+    register("mmp-online-exact", MMPOnline, label="MMP-online (solved exactly)",
+             kwargs={"solver": "working-set", "max_passes": None, "tol": 1e-4},
+             family="mmp-online-exact",
+             description="MMP-online solved each round to a duality gap of 1e-4 of the primal, "
+                         "no pass cap", **b)
+    register("mmp-online-list", MMPOnline, label="MMP-online (vs the list shown)",
+             kwargs={"constraints": "top-k", "top_k": 5}, family="mmp-online-list",
+             description="MMP-online whose feedback beats only the 5 candidates shown", **b)
+    register("mmp-online-shown", MMPOnline, label="MMP-online (vs the shown one)",
+             kwargs={"constraints": "shown"}, family="mmp-online-shown",
+             description="MMP-online whose feedback beats only the trajectory shown", **b)
     register("oracle-svm", OracleSVM, label="Oracle-SVM",
              description="SVM-rank fitted once on the user's ratings of the training tasks", **b)
     register("manual", ManualPlanner, label="Manual",

@@ -152,4 +152,42 @@ class TPP(Learner):
         return self
 
 
-__all__ = ["TPP"]
+class AveragedTPP(TPP):
+    """TPP that ranks with the average of its weights over the updates so far (the averaged
+    perceptron, Freund and Schapire 1999): the same updates as :class:`TPP`, a steadier ranking
+    when feedback is noisy.
+
+    Attributes
+    ----------
+    w_ : (dim,) the perceptron's current weights, as in TPP.
+    w_sum_ : (dim,) the sum of the weights after each update (their mean ranks).
+    """
+
+    _base_name = "tpp-averaged"
+    # the preference perceptron's regret bound is for the last weights' own choices
+    capabilities = LearnerCapabilities(pretrain_from_feedback=True)
+
+    @property
+    def name(self) -> str:
+        stem = "tpp-averaged" if self.features == "all" else f"tpp-averaged:{self.features}"
+        pre = self.initial_weights is not None or getattr(self, "pretrained_", False)
+        return stem + ("-pretrained" if pre else "")
+
+    def _ranking_weights(self) -> np.ndarray:
+        if not hasattr(self, "w_sum_"):
+            return self._start_weights()
+        return self.w_sum_ / self.n_updates_
+
+    def score(self, cs: CandidateSet) -> np.ndarray:
+        return cs.phi[:, self._slice()] @ self._ranking_weights()
+
+    def rank(self, cs: CandidateSet) -> np.ndarray:
+        return stable_rank(self.score(cs))
+
+    def update(self, cs: CandidateSet, shown: int, feedback_phi: np.ndarray) -> AveragedTPP:
+        super().update(cs, shown, feedback_phi)
+        self.w_sum_ = (self.w_sum_ if hasattr(self, "w_sum_") else 0.0) + self.w_
+        return self
+
+
+__all__ = ["TPP", "AveragedTPP"]

@@ -26,7 +26,8 @@ def register(subparsers) -> None:
                     "the base, --config FILE.toml refines it, flags win over both.")
     p.add_argument("--dataset", required=True, help="dataset directory (coactive generate)")
     p.add_argument("--out", required=True, help="RUN directory")
-    p.add_argument("--preset", help="table1, generalization, regret-bound or user-study")
+    p.add_argument("--preset", help="table1, generalization, regret-bound, user-study, or "
+                                    "mmp-ablation (several studies, one per factor)")
     p.add_argument("--config", help="TOML file of study settings")
     p.add_argument("--algorithms", type=_names,
                    help="comma-separated learner names (`coactive learners list`)")
@@ -73,7 +74,10 @@ def _study(args) -> int:
     from tqdm import tqdm
 
     from coactive.reports.study import RunSettings, load_config, run_study
+    from coactive.reports.study.ablation import ABLATION
 
+    if args.preset == ABLATION:
+        return _ablation(args)
     cfg = load_config(args.preset, args.config,
                       {k: getattr(args, k) for k in _OVERRIDES if getattr(args, k) is not None})
     settings = RunSettings(workers=args.workers, ray_address=args.ray_address,
@@ -98,10 +102,41 @@ def _study(args) -> int:
     return 0
 
 
+def _ablation(args) -> int:
+    from tqdm import tqdm
+
+    from coactive.reports.study import RunSettings
+    from coactive.reports.study.ablation import ARMS, run_ablation
+
+    settings = RunSettings(workers=args.workers, ray_address=args.ray_address,
+                           batch_size=args.batch_size, record=False)
+    bars: dict[str, tqdm] = {}
+
+    def progress(arm: str, done: int, total: int) -> None:
+        bar = bars.get(arm)
+        if bar is None:
+            for b in bars.values():
+                b.close()
+            bar = bars[arm] = tqdm(total=total, unit="cell", desc=f"mmp-ablation {arm}")
+        bar.total, bar.n = total, done
+        bar.refresh()
+
+    over = {k: getattr(args, k) for k in ("seeds", "seed", "rounds", "tasks")}
+    try:
+        runs = run_ablation(args.dataset, args.out, settings, progress=progress, **over)
+    finally:
+        for b in bars.values():
+            b.close()
+    n = sum(r.cells_run for r in runs.values())
+    print(f"{len(runs)} of {len(ARMS)} arms, {n} cells run; results in {args.out}/arms")
+    return _report(argparse.Namespace(run=args.out)) if args.report else 0
+
+
 def _report(args) -> int:
     from coactive.reports.report import build_report
+    from coactive.reports.study.ablation import ablation_report, is_ablation_run
 
-    rep = build_report(args.run)
+    rep = ablation_report(args.run) if is_ablation_run(args.run) else build_report(args.run)
     print(f"report: {rep.markdown} and {rep.html} ({len(rep.figures)} figures)")
     for v in rep.verdicts:
         print(f"  [{'held' if v.held else 'NOT held'}] {v.claim}: {v.evidence}")

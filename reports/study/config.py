@@ -41,6 +41,8 @@ DEFAULT_MMP_C_GRID: tuple[float, ...] = C_GRID
 """The grid C is chosen from in hindsight (one grid: MMP-online's :data:`C_GRID`)."""
 HINDSIGHT_SELECTIONS: tuple[str, ...] = ("study", "cell")
 CONTEXTS: tuple[str, ...] = ("task", "stream")
+POOLS: tuple[str, ...] = ("all", "top-half")
+SCALINGS: tuple[str, ...] = ("all", "others")
 STREAM = "stream"
 """The ``task_id`` of a stream cell (its rounds' tasks are in ``context_task``)."""
 PRETRAIN_ON: tuple[str, ...] = ("others", "base", "paper")
@@ -86,6 +88,17 @@ class StudyConfig:
     noises: tuple[float, ...] = (0.0,)
     """Feedback noise levels: the sd of the user's perception noise on scores normalised over
     the task's candidates (:class:`coactive.labeling.feedback.NoiseModel` ``sigma``), each >= 0."""
+    mistake: float = 0.0
+    """Probability that a judgement of the user is flipped (B-Pref's mistake,
+    :class:`coactive.labeling.feedback.NoiseModel` ``mistake``), in [0, 1)."""
+    pool: str = "all"
+    """The candidates a task offers: ``all``, or ``top-half``, only those whose s* is at least
+    the task's median for the cell's user -- a pool of good trajectories, where "the feedback is
+    the optimal trajectory" is false far more often, as for a person choosing among good ones."""
+    scaling: str = "all"
+    """How features are scaled per dimension: ``all``, over every loaded candidate set (test
+    tasks included: no labels are used); ``others``, each task's features over the other tasks'
+    sets only, as if the test task were unseen (not with pre-trained learners)."""
     slack: float = 0.0
     """Mean of the exponential slack the ``alpha`` user draws (in units of the task's spread)."""
     satisfied_tol: float = 0.0
@@ -234,6 +247,20 @@ class StudyConfig:
         if self.hindsight_seeds >= self.seeds and self.hindsight_seeds:
             raise ConfigError(f"hindsight_seeds ({self.hindsight_seeds}) must be fewer than "
                               f"the seeds ({self.seeds}), or 0 for all")
+        if not (0.0 <= float(self.mistake) < 1.0):
+            raise ConfigError(f"mistake must be in [0, 1), got {self.mistake!r}")
+        set_(self, "mistake", float(self.mistake))
+        if self.pool not in POOLS:
+            raise ConfigError(f"pool must be one of {POOLS}, got {self.pool!r}")
+        if self.scaling not in SCALINGS:
+            raise ConfigError(f"scaling must be one of {SCALINGS}, got {self.scaling!r}")
+        if self.scaling == "others":
+            training = [a for a in self.algorithms if learners.spec(a).pretrained
+                        or learners.spec(a).capabilities.fit_on_ratings]
+            if training:
+                raise ConfigError(f"scaling = 'others' scales each task by the other tasks, "
+                                  f"which pre-trained learners {training} train on: use "
+                                  f"scaling = 'all'")
         if self.context not in CONTEXTS:
             raise ConfigError(f"context must be one of {CONTEXTS}, got {self.context!r}")
         if self.context == "stream":

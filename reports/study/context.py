@@ -174,11 +174,26 @@ class ScaledFeaturizer:
     """phi of new (zero-G) trajectories through the study's scaler, so that feedback phi is in
     the same units as the candidates' (picklable, for Ray)."""
 
-    scaler: FeatureScaler
-    """The fitted :class:`coactive.learners.scaling.FeatureScaler`."""
+    scaler: FeatureScaler | Mapping[str, FeatureScaler]
+    """The fitted :class:`coactive.learners.scaling.FeatureScaler`, or one per task id (with
+    ``scaling = "others"``)."""
 
     def __call__(self, task: Any, trajectories: Sequence[Any]) -> np.ndarray:
-        return self.scaler.transform_phi(default_featurizer(task, trajectories))
+        scaler = (self.scaler[task.task_id] if isinstance(self.scaler, Mapping)
+                  else self.scaler)
+        return scaler.transform_phi(default_featurizer(task, trajectories))
+
+
+def scale_by_others(raw: Mapping[str, CandidateSet]) -> tuple[dict[str, CandidateSet],
+                                                              dict[str, FeatureScaler]]:
+    """Each task's set scaled by a scaler fitted on the other tasks' sets only (the task itself
+    when it is alone)."""
+    sets, scalers = {}, {}
+    for t, cs in raw.items():
+        others = [o for u, o in raw.items() if u != t] or [cs]
+        scalers[t] = FeatureScaler().fit(others)
+        sets[t] = scalers[t].transform(cs)
+    return sets, scalers
 
 
 def build_context(config: StudyConfig,
@@ -205,8 +220,12 @@ def build_context(config: StudyConfig,
             f"that contexts rarely repeat); {dataset_dir} has "
             + ", ".join(f"{t}: {n}" for t, n in list(small.items())[:6])
             + f"; build a pool with `coactive generate --per-task {config.min_pool} --out DIR`")
-    # One scaler for all learners and users, fitted on every loaded set (unsupervised).
-    sets, scaler = scale(list(raw.values()))
+    # One scaler for all learners and users, fitted on every loaded set (unsupervised), or one
+    # per task fitted on the other tasks.
+    if config.scaling == "others":
+        sets, scaler = scale_by_others(raw)
+    else:
+        sets, scaler = scale(list(raw.values()))
     personas = tuple(p for p in cell_personas(config))
     gains: dict[tuple[str | None, str], np.ndarray] = {}
     scores: dict[tuple[str | None, str], np.ndarray] = {}

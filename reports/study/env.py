@@ -152,7 +152,8 @@ class CoactiveEnv:
         cell = Cell(algorithm="", user=ctx.user.name, persona=self.persona, alpha=self.alpha,
                     noise=self.noise, feedback=self.feedback, task_id=key, seed=int(seed))
         self.preference = ctx.preference(cell, [*self.task_ids, *self.train_ids])
-        noise_model = NoiseModel(sigma=self.noise, **ctx.user.capabilities.noise)
+        noise_model = NoiseModel(**{"sigma": self.noise, "mistake": cfg.mistake,
+                                    **ctx.user.capabilities.noise})
         self.users = {
             k: SimulatedUser(self.preference, feedback=k, alpha=self.alpha, noise=noise_model,
                              slack=cfg.slack, satisfied_tol=cfg.satisfied_tol,
@@ -165,10 +166,15 @@ class CoactiveEnv:
         self._scores: dict[str, np.ndarray] = {}
         self._ratings: dict[str, np.ndarray] = {}
         self._gains: dict[str, np.ndarray] = {}
+        self._pools: dict[str, np.ndarray] = {}
         for t in self.task_ids:
             self._scores[t] = np.asarray(self.preference.score(ctx.sets[t]), dtype=np.float64)
             self._ratings[t] = ctx.task_gains(cell, self.preference, t)
             self._gains[t] = gain_values(self._ratings[t], cfg.ndcg_gain)
+            # the candidates the task offers: all, or the better half by this user's s*
+            s = self._scores[t]
+            self._pools[t] = (np.arange(s.size) if cfg.pool == "all"
+                              else np.flatnonzero(s >= np.median(s)))
         # R of the bound, on each context's features translated to their mean (labeling.bound)
         self._centers = {t: ctx.sets[t].phi.mean(axis=0) for t in self.task_ids}
         self.R_ = max(measured_R(ctx.sets[t].phi, self._centers[t]) for t in self.task_ids)
@@ -186,10 +192,15 @@ class CoactiveEnv:
         task = (self.task_ids[0] if len(self.task_ids) == 1
                 else self.task_ids[int(self._task_rng.integers(len(self.task_ids)))])
         full = self.context.sets[task]
-        if self.subsample and self.subsample < full.n:
-            idx = np.sort(self._ctx_rng.choice(full.n, size=self.subsample, replace=False))
-            return Context(t, subset(full, idx), idx)
-        return Context(t, full, np.arange(full.n))
+        pool = self._pools[task]
+        if self.subsample and self.subsample < pool.size:
+            idx = np.sort(pool[self._ctx_rng.choice(pool.size, size=self.subsample,
+                                                    replace=False)])
+        elif pool.size < full.n:
+            idx = pool
+        else:
+            return Context(t, full, np.arange(full.n))
+        return Context(t, subset(full, idx), idx)
 
     # -- the interaction --------------------------------------------------------------------
 
