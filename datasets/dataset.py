@@ -49,6 +49,7 @@ from coactive.datasets.io import (
 )
 from coactive.datasets.schemas import (
     DATASET_TABLES,
+    READABLE_VERSIONS,
     SCHEMA_VERSIONS,
     check_values,
     conform,
@@ -136,7 +137,8 @@ class Dataset:
         for table, expected in SCHEMA_VERSIONS.items():
             if table == "rounds":
                 continue
-            if table in found and int(found[table]) != expected:
+            readable = READABLE_VERSIONS.get(table, (expected,))
+            if table in found and int(found[table]) not in readable:
                 raise SchemaVersionError(
                     f"table {table!r} of {self.path}: found schema version {found[table]}, "
                     f"expected {expected}; regenerate the dataset with this version of coactive"

@@ -25,7 +25,7 @@ import pyarrow.parquet as pq
 
 from coactive.atomic import atomic_write_bytes, atomic_write_json  # re-exported for tables' users
 from coactive.atomic import fsync_dir as _fsync_dir
-from coactive.datasets.schemas import check_schema, conform, schema
+from coactive.datasets.schemas import check_schema, conform, fill_added, schema
 from coactive.errors import DatasetError
 
 PART_PREFIX = "part-"
@@ -97,7 +97,8 @@ def read_part(path: Path, name: str, columns: Sequence[str] | None = None) -> pa
     except (OSError, pa.ArrowInvalid) as exc:
         raise DatasetError(f"cannot read {path}: {exc}") from None
     check_schema(found, name, str(path))
-    return pq.read_table(path, columns=list(columns) if columns else None, schema=schema(name))
+    out = pq.read_table(path, columns=list(columns) if columns else None, schema=schema(name))
+    return fill_added(out, name)  # a file of an older, still readable version
 
 
 def read_table(
@@ -123,7 +124,7 @@ def read_table(
         empty = target.empty_table()
         return empty.select(list(columns)) if columns else empty
     ds = pads.dataset([str(p) for p in paths], schema=target, format="parquet")
-    out = ds.to_table(columns=list(columns) if columns else None, filter=filter)
+    out = fill_added(ds.to_table(columns=list(columns) if columns else None, filter=filter), name)
     return out.replace_schema_metadata(target.metadata) if not columns else out
 
 

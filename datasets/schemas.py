@@ -8,6 +8,9 @@ its table's name and schema version in the Arrow schema metadata (``coactive.sch
 (:class:`coactive.errors.SchemaVersionError`) instead of misreading it.
 
 Bump a table's entry in :data:`SCHEMA_VERSIONS` whenever its columns or their meaning change.
+Where older files stay readable, :data:`READABLE_VERSIONS` lists the versions a reader accepts
+and :data:`ADDED_COLUMNS` the columns added since, with the value an older file's rows take
+(readers fill it in, and a writer may leave such a column out: :func:`conform` fills it too).
 
 This module also converts between the project's records and Arrow tables:
 :func:`trajectories_to_table` / :func:`table_to_trajectories` (lossless round trip) and
@@ -33,13 +36,22 @@ SCHEMA_VERSIONS: dict[str, int] = {
     "trajectories": 1,
     "features": 1,
     "renders": 1,
-    "labels": 1,
+    "labels": 2,
     "feedback": 1,
     "rounds": 1,
     "trace": 1,
     "cells": 1,
 }
 """The version of each table this code writes and reads."""
+
+READABLE_VERSIONS: dict[str, tuple[int, ...]] = {"labels": (1, 2)}
+"""Older versions still read (upgraded on reading with :data:`ADDED_COLUMNS`); a table not
+listed reads its :data:`SCHEMA_VERSIONS` version only."""
+
+ADDED_COLUMNS: dict[str, dict[str, tuple[int, object]]] = {
+    "labels": {"repeat": (2, False)},
+}
+"""table -> column -> (the version that added it, the value rows of older files take)."""
 
 DATASET_TABLES: tuple[str, ...] = ("trajectories", "features", "renders", "labels", "feedback")
 """The tables of a dataset directory (``rounds`` lives in a study's RUN directory)."""
@@ -90,6 +102,9 @@ _FIELDS: dict[str, list[pa.Field]] = {
         pa.field("created_at", _TS, nullable=False),
         pa.field("persona", pa.string(), nullable=True),  # simulated labellers only
         pa.field("seed", pa.int64(), nullable=True),  # simulated labellers only
+        # v2: an unannounced re-showing of a trajectory this labeller had rated (test-retest);
+        # never counted in a consensus. Files of v1 read as false.
+        pa.field("repeat", pa.bool_(), nullable=True),
     ],
     "feedback": [
         pa.field("event_id", pa.string(), nullable=False),
@@ -199,12 +214,13 @@ def check_schema(found: pa.Schema, name: str, where: str = "") -> None:
     got_name = meta.get(SCHEMA_KEY, b"").decode() or None
     got_version = meta.get(VERSION_KEY, b"").decode() or None
     expected = str(SCHEMA_VERSIONS[name])
+    readable = {str(v) for v in READABLE_VERSIONS.get(name, (SCHEMA_VERSIONS[name],))}
     if got_name != name:
         raise SchemaVersionError(
             f"table {name!r}{place}: expected a file of schema {name!r} version {expected}, "
             f"found schema {got_name!r} version {got_version!r}"
         )
-    if got_version != expected:
+    if got_version != expected and got_version not in readable:
         raise SchemaVersionError(
             f"table {name!r}{place}: found schema version {got_version}, expected {expected}; "
             "regenerate the dataset with this version of coactive"
@@ -218,6 +234,12 @@ def conform(table: pa.Table, name: str) -> pa.Table:
     target = schema(name)
     have = set(table.column_names)
     want = [f.name for f in target]
+    added = ADDED_COLUMNS.get(name, {})
+    fill = [c for c in want if c not in have and c in added]
+    for c in fill:  # a column added in a later version: the value older rows take
+        table = table.append_column(
+            c, pa.array([added[c][1]] * table.num_rows, target.field(c).type))
+    have |= set(fill)
     missing = [c for c in want if c not in have]
     extra = sorted(have - set(want))
     if missing or extra:
@@ -240,6 +262,19 @@ def conform(table: pa.Table, name: str) -> pa.Table:
             raise DatasetError(f"table {name!r}, column {f.name!r}: {col.null_count} nulls")
         cols.append(col)
     return pa.Table.from_arrays(cols, schema=target)
+
+
+def fill_added(table: pa.Table, name: str) -> pa.Table:
+    """``table`` (read with the declared schema) with the nulls of columns added since an older
+    version replaced by the value those rows take (:data:`ADDED_COLUMNS`)."""
+    for col, (_, default) in ADDED_COLUMNS.get(name, {}).items():
+        if col in table.column_names and table.column(col).null_count:
+            import pyarrow.compute as pc
+
+            i = table.column_names.index(col)
+            table = table.set_column(i, table.schema.field(col),
+                                     pc.fill_null(table.column(col), default))
+    return table
 
 
 def check_values(table: pa.Table, name: str) -> None:
@@ -409,10 +444,12 @@ def table_to_phi(table: pa.Table) -> tuple[list[str], np.ndarray]:
 
 
 __all__ = [
+    "ADDED_COLUMNS",
     "DATASET_TABLES",
     "FEEDBACK_KINDS",
     "LABEL_SOURCES",
     "PREFERENCES",
+    "READABLE_VERSIONS",
     "SCHEMA_KEY",
     "SCHEMA_VERSIONS",
     "VERSION_KEY",
@@ -420,6 +457,7 @@ __all__ = [
     "check_values",
     "conform",
     "features_to_table",
+    "fill_added",
     "schema",
     "table_to_phi",
     "table_to_trajectories",

@@ -53,6 +53,13 @@ class UserCapabilities:
     noise: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
     """:class:`~coactive.labeling.feedback.NoiseModel` settings its choices always have on top
     of the study's noise level (for example ``beta`` for a Bradley-Terry chooser)."""
+    ratings: bool = False
+    """Its s* are a study's ground-truth ratings (people's, ``--gains-from human``), handed to
+    its factory as ``ratings=`` (trajectory id -> rating) and ``ratings_source=`` (the source's
+    name): feedback and ground truth then come from the same people, and regret is in rating
+    points."""
+    edits: bool = True
+    """It can score trajectories that are not candidates (zero-G edits)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "noise", MappingProxyType(
@@ -61,7 +68,8 @@ class UserCapabilities:
     def as_dict(self) -> dict[str, object]:
         return {"realisable": self.realisable, "true_scores": self.true_scores,
                 "myopia": self.myopia, "personas": self.personas, "seeded": self.seeded,
-                "needs_trajectories": self.needs_trajectories, "noise": dict(self.noise)}
+                "needs_trajectories": self.needs_trajectories, "noise": dict(self.noise),
+                "ratings": self.ratings, "edits": self.edits}
 
 
 class PreferenceModel(ABC):

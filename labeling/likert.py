@@ -4,7 +4,8 @@ Ratings are relative to the task, as a person rating a batch of videos of one ta
 them: each candidate's s* is placed within the task's range, then the labeller's own ``bias``
 (rating points) and Gaussian ``noise`` (in units of the task's spread, so 0.1 is 0.4 rating
 points whatever the user's scale) are
-added, and the result is rounded and clipped to 1..5.
+added, and the result is rounded and clipped to 1..5 -- or, with ``thresholds`` (four cut
+points, as a persona fitted to a person has them), rated by which cut points it passes.
 
 How s* is placed (``method``):
 
@@ -53,6 +54,7 @@ class LikertLabeller(Labeller):
         seed: int | None = 0,
         *,
         method: str = "robust",
+        thresholds=None,
     ) -> None:
         if not isinstance(user, PreferenceModel):
             raise ConfigError(f"user must be a PreferenceModel, got {type(user).__name__}")
@@ -60,6 +62,13 @@ class LikertLabeller(Labeller):
             raise ConfigError(f"bias must be finite and noise finite and >= 0, got {bias}, {noise}")
         if method not in METHODS:
             raise ConfigError(f"method must be one of {METHODS}, got {method!r}")
+        if thresholds is not None:
+            t = np.asarray(thresholds, dtype=np.float64)
+            if t.shape != (4,) or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+                raise ConfigError(f"thresholds must be 4 increasing cut points (1|2, 2|3, 3|4, "
+                                  f"4|5), got {thresholds!r}")
+            thresholds = tuple(float(x) for x in t)
+        self.thresholds = thresholds
         self.user = user
         self.bias = float(bias)
         self.noise = float(noise)
@@ -85,6 +94,8 @@ class LikertLabeller(Labeller):
         c = self.continuous(cs, scores) + self.bias
         if self.noise > 0:
             c = c + 4.0 * self.noise * rng.standard_normal(c.shape[0])
+        if self.thresholds is not None:
+            return (1 + np.searchsorted(self.thresholds, c, side="right")).astype(np.int8)
         return np.clip(np.rint(c), 1, 5).astype(np.int8)
 
 
@@ -98,12 +109,16 @@ def label_dataset(
     bias: float = 0.0,
     task_ids: Iterable[str] | None = None,
     write: bool = True,
+    thresholds=None,
+    persona_files: Iterable[str] = (),
 ) -> pa.Table:
     """Rate every candidate of ``dataset`` (a :class:`coactive.datasets.Dataset`) and append the
     ratings to its ``labels`` table (source ``simulated``); returns the table written.
 
     ``user``: a registered simulated user's name (``expert`` with ``persona``, ``linear`` with
-    w* from ``seed``, or a plugin's; :mod:`coactive.labeling.registry`) or a model.
+    w* from ``seed``, or a plugin's; :mod:`coactive.labeling.registry`) or a model. A persona
+    that is not built in is looked up in the dataset's ``personas/`` and in ``persona_files``;
+    ``thresholds`` are the labeller's cut points (a fitted persona's), None: rounding.
     """
     import pyarrow as pa
 
@@ -112,14 +127,16 @@ def label_dataset(
 
     if isinstance(user, str):
         s = spec(user)
-        model = s.make(persona=persona if s.capabilities.personas else None, seed=seed)
+        found = (s.resolve_persona(persona, [dataset.path, *persona_files])
+                 if s.capabilities.personas else None)
+        model = s.make(persona=found, seed=seed)
     else:
         model = user
     caps = model.capabilities
     persona_name = getattr(getattr(model, "persona", None), "name", None) \
         if caps.personas else None
     labeller = model.labeller_id
-    lab = LikertLabeller(model, bias=bias, noise=noise, seed=seed)
+    lab = LikertLabeller(model, bias=bias, noise=noise, seed=seed, thresholds=thresholds)
     need_traj = caps.needs_trajectories
     now = datetime.now(UTC)
     rows: dict[str, list] = {
@@ -134,6 +151,7 @@ def label_dataset(
             "created_at",
             "persona",
             "seed",
+            "repeat",
         )
     }
     for cs in dataset.candidate_sets(task_ids, with_trajectories=need_traj):
@@ -148,6 +166,7 @@ def label_dataset(
             rows["created_at"].append(now)
             rows["persona"].append(persona_name)
             rows["seed"].append(int(seed))
+            rows["repeat"].append(False)
     table = pa.Table.from_pydict(rows, schema=schema("labels"))
     if write and table.num_rows:
         dataset.append_labels(table)

@@ -38,6 +38,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -182,13 +183,21 @@ PERSONAS: dict[str, Persona] = {
 """The named personas; ``default`` is the paper's single expert."""
 
 
-def get_persona(name: str | Persona) -> Persona:
+def get_persona(name: str | Persona, search: Sequence[str | Path] = ()) -> Persona:
+    """A named persona: built in (:data:`PERSONAS`), else a persona file found in ``search``
+    (dataset directories and persona files, :mod:`coactive.labeling.persona_files`)."""
     if isinstance(name, Persona):
         return name
-    try:
+    if name in PERSONAS:
         return PERSONAS[name]
-    except KeyError:
-        raise ConfigError(f"unknown persona {name!r}; known: {', '.join(PERSONAS)}") from None
+    if search:
+        from coactive.labeling.persona_files import find_persona
+
+        found = find_persona(name, search)
+        if found is not None:
+            return found.persona
+    where = f" (nor a persona file in {', '.join(str(s) for s in search)})" if search else ""
+    raise ConfigError(f"unknown persona {name!r}{where}; known: {', '.join(PERSONAS)}")
 
 
 # ----------------------------------------------------------------------------- geometry

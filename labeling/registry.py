@@ -8,8 +8,10 @@ persona and a seed, its :class:`~coactive.labeling.base.UserCapabilities` (decla
 model's class), a label and where it comes from. The study runner, the report and the CLI branch
 on capabilities only, never on a user's name.
 
-Built-ins: ``expert`` (the simulated expert, judging geometry and attributes with a persona)
-and ``linear`` (s* = w* . phi with w* drawn from the cell's seed, for the regret bound).
+Built-ins: ``expert`` (the simulated expert, judging geometry and attributes with a persona:
+a built-in one or one fitted to a person, found in the dataset), ``linear`` (s* = w* . phi with
+w* drawn from the cell's seed, for the regret bound) and ``ratings`` (s* = the ratings people
+gave, :mod:`coactive.labeling.ratings_user`).
 
 Third parties add users as they add learners (:mod:`coactive.learners.registry`): entry points
 in the group ``coactive.users`` (``name = "package.module:ClassOrFactory"``), or
@@ -23,13 +25,14 @@ from __future__ import annotations
 
 import importlib.metadata
 import inspect
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from coactive.errors import ConfigError, ContractError
 from coactive.labeling.base import PreferenceModel, UserCapabilities
-from coactive.labeling.preferences import PERSONAS, ExpertUser, LinearUser
+from coactive.labeling.preferences import PERSONAS, ExpertUser, LinearUser, get_persona
+from coactive.labeling.ratings_user import RatingsUser
 
 ENTRY_POINT_GROUP = "coactive.users"
 BUILT_IN = "built-in"
@@ -53,6 +56,10 @@ class UserSpec:
     """``built-in``, ``entry point of <distribution>``, or ``registered in-process``."""
     persona_names: Callable[[], tuple[str, ...]] | None = None
     """The personas it knows (for users that take one)."""
+    find_persona: Callable[[str, Sequence[Any]], Any] | None = None
+    """Turns a persona name into what the factory takes, looking in a search list (dataset
+    directories and persona files, :mod:`coactive.labeling.persona_files`) besides the
+    built-in ones; None: the name is passed as it is."""
 
     def __post_init__(self) -> None:
         if not self.label:
@@ -68,12 +75,28 @@ class UserSpec:
             return ()
         return tuple(self.persona_names()) if self.persona_names else ()
 
-    def make(self, *, persona: str | None = None, seed: int = 0) -> PreferenceModel:
-        """The preference model for ``persona`` (users with personas; None: their default) and
-        ``seed`` (the model's own seed)."""
+    def resolve_persona(self, persona: str | None, search: Sequence[Any] = ()) -> Any:
+        """What :meth:`make` should be given for ``persona``: the persona itself where the user
+        can look names up in ``search`` (dataset personas, persona files), else the name."""
+        if persona is None or self.find_persona is None or not isinstance(persona, str):
+            return persona
+        return self.find_persona(persona, tuple(search))
+
+    def make(self, *, persona: Any = None, seed: int = 0,
+             ratings: Mapping[str, float] | None = None,
+             ratings_source: str | None = None) -> PreferenceModel:
+        """The preference model for ``persona`` (users with personas; None: their default; a
+        name, or what :meth:`resolve_persona` gave) and ``seed`` (the model's own seed).
+        ``ratings`` (trajectory id -> rating) and ``ratings_source`` are offered to users
+        whose s* are people's ratings (``capabilities.ratings``)."""
         if persona is not None and not self.capabilities.personas:
             raise ConfigError(f"user {self.name!r} takes no persona, got {persona!r}")
-        offered = {"persona": persona, "seed": int(seed)}
+        if self.capabilities.ratings and ratings is None:
+            raise ConfigError(f"user {self.name!r} answers with people's ratings: a study "
+                              f"gives them with --gains-from human or human:NAME")
+        offered: dict[str, Any] = {"persona": persona, "seed": int(seed)}
+        if self.capabilities.ratings:
+            offered.update(ratings=ratings, ratings_source=ratings_source)
         try:
             params = inspect.signature(self.factory).parameters
         except (TypeError, ValueError):  # a builtin without a signature: offer everything
@@ -122,6 +145,7 @@ def register(
     description: str = "",
     capabilities: UserCapabilities | None = None,
     persona_names: Callable[[], tuple[str, ...]] | None = None,
+    find_persona: Callable[[str, Sequence[Any]], Any] | None = None,
     source: str = "registered in-process",
 ) -> UserSpec:
     """Register a simulated user under ``name``; returns its spec. A name that is taken raises
@@ -140,7 +164,8 @@ def register(
     caps = capabilities if capabilities is not None else _capabilities_of(factory)
     spec_ = UserSpec(name=name, factory=factory, capabilities=caps,
                      label=label or getattr(factory, "label", None) or name,
-                     description=description, source=source, persona_names=persona_names)
+                     description=description, source=source, persona_names=persona_names,
+                     find_persona=find_persona)
     _SPECS[name] = spec_
     return spec_
 
@@ -212,7 +237,7 @@ def make_user_model(name: str, *, persona: str | None = None, seed: int = 0) -> 
     return spec(name).make(persona=persona, seed=seed)
 
 
-def _expert(persona: str | None = None) -> ExpertUser:
+def _expert(persona: Any = None) -> ExpertUser:
     return ExpertUser(persona or "default")
 
 
@@ -223,12 +248,17 @@ def _linear(seed: int = 0) -> LinearUser:
 def _register_built_ins() -> None:
     register("expert", _expert, label="simulated expert",
              capabilities=ExpertUser.capabilities, source=BUILT_IN,
-             persona_names=lambda: tuple(PERSONAS),
-             description="judges the geometry and the objects' attributes directly, per persona")
+             persona_names=lambda: tuple(PERSONAS), find_persona=get_persona,
+             description="judges the geometry and the objects' attributes directly, per "
+                         "persona (built in, or fitted to a person: DIR/personas/NAME.json)")
     register("linear", _linear, label="linear user", capabilities=LinearUser.capabilities,
              source=BUILT_IN,
              description="s* = w*.phi over the learners' features (w* from the seed): the "
                          "regret bound is exact")
+    register("ratings", RatingsUser, label="ratings user", capabilities=RatingsUser.capabilities,
+             source=BUILT_IN,
+             description="s* = people's ratings (--gains-from human|human:NAME): feedback and "
+                         "ground truth from the same people, regret in rating points")
 
 
 _register_built_ins()

@@ -4,7 +4,10 @@
   [--ratings-per-trajectory K] [--admin-token TOKEN]``
 - ``coactive labellers add NAME --dataset DIR [--admin]`` (prints the new token)
 - ``coactive labels stats --dataset DIR [--json]``
-- ``coactive labels export --dataset DIR --out FILE.csv|FILE.parquet``
+- ``coactive labels quality --dataset DIR [--out DIR] [--json]``: per labeller bias, scale,
+  agreement with the consensus and self-consistency on repeats (a table and a plot)
+- ``coactive labels export --dataset DIR --out FILE.csv|FILE.parquet`` (a table), or
+  ``--format jsonl|pairs`` (preferences for other tools, :mod:`coactive.labeling.export`)
 
 ``labeling.cli`` calls :func:`register_label` (for ``serve`` under ``coactive label``) and
 :func:`register` (for ``labellers`` and ``labels``). ``python -m coactive.labeling.service_cli``
@@ -41,6 +44,11 @@ def register_label(label_subparsers: argparse._SubParsersAction) -> None:
                    help="or after this many rows, whichever comes first (5000)")
     p.add_argument("--compact-parts", type=int, default=32,
                    help="merge the service's part files once there are this many (32)")
+    p.add_argument("--repeat-fraction", type=float, default=0.05, metavar="F",
+                   help="share of Likert units that re-show, unannounced, a trajectory the "
+                        "labeller already rated, for test-retest agreement (default 0.05)")
+    p.add_argument("--repeat-seed", type=int, default=None,
+                   help="seed of which trajectories are repeated and when (default: random)")
     p.set_defaults(func=_serve)
 
 
@@ -61,11 +69,31 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     st.add_argument("--dataset", required=True, type=Path, help="dataset directory")
     st.add_argument("--json", action="store_true", help="print JSON instead of a table")
     st.set_defaults(func=_stats)
-    ex = labels_sub.add_parser("export", help="write the labels table to CSV or Parquet")
+    q = labels_sub.add_parser(
+        "quality", help="per labeller: bias, scale, agreement, self-consistency on repeats",
+        description="How each person rates: their count, bias and scale against the others "
+                    "(relative to the average labeller), agreement with the consensus of the "
+                    "others, and test-retest agreement on the trajectories the service "
+                    "re-showed them (label serve --repeat-fraction). Writes a table and a plot.")
+    q.add_argument("--dataset", required=True, type=Path, help="dataset directory")
+    q.add_argument("--out", type=Path, default=None,
+                   help="where labels-quality.json and .png go (default DIR/reports)")
+    q.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    q.set_defaults(func=_quality)
+    ex = labels_sub.add_parser(
+        "export", help="write labels or feedback as a table, or preferences for other tools",
+        description="Write the labels or feedback table to CSV or Parquet; or, with --format "
+                    "jsonl|pairs, every preference judgement (human and simulated): JSON lines "
+                    "with ids, phi, the judgement and who made it, or trajectory pairs with a "
+                    "preference in [0, 1] in the layout of imitation's preference datasets "
+                    "(see coactive.labeling.export for the lines that load it there).")
     ex.add_argument("--dataset", required=True, type=Path, help="dataset directory")
-    ex.add_argument("--out", required=True, type=Path, help="FILE.csv or FILE.parquet")
+    ex.add_argument("--out", required=True, type=Path,
+                    help="FILE.csv or FILE.parquet (tables), FILE.jsonl, FILE.parquet (pairs)")
     ex.add_argument("--table", choices=("labels", "feedback"), default="labels",
                     help="which table (default labels)")
+    ex.add_argument("--format", choices=("table", "jsonl", "pairs"), default="table",
+                    dest="fmt", help="table (default), jsonl or pairs")
     ex.set_defaults(func=_export)
     labels.set_defaults(func=lambda args: (labels.print_help(), 2)[1])
 
@@ -79,7 +107,8 @@ def _serve(args: argparse.Namespace) -> int:
         args.dataset, ratings_per_trajectory=args.ratings_per_trajectory,
         admin_token=args.admin_token, lease_seconds=args.lease_seconds,
         flush_rows=args.flush_rows, flush_interval_s=args.flush_interval,
-        compact_parts=args.compact_parts,
+        compact_parts=args.compact_parts, repeat_fraction=args.repeat_fraction,
+        repeat_seed=args.repeat_seed,
     )
     print(f"labelling service for {args.dataset} on http://{args.host}:{args.port}/", flush=True)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning", access_log=False)
@@ -126,11 +155,62 @@ def _stats(args: argparse.Namespace) -> int:
     return 0
 
 
+def _quality(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from coactive.datasets import Dataset
+    from coactive.datasets.io import atomic_write_json
+    from coactive.labeling.quality import fmt, labeller_quality, plot_quality
+    from coactive.labeling.sources import read_labels
+
+    ds = Dataset(args.dataset)
+    rows, summary = labeller_quality(read_labels(ds.path))
+    out = args.out if args.out is not None else ds.path / "reports"
+    data = {"labellers": [asdict(r) for r in rows], **summary}
+    atomic_write_json(out / "labels-quality.json", data)
+    plot = plot_quality(rows, out / "labels-quality.png")
+    if args.json:
+        print(json.dumps(data, indent=2))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"labeller quality in {args.dataset}")
+    for col in ("labeller", "ratings", "bias", "scale", "rho vs others", "|diff| vs others",
+                "repeats", "same on repeat", "retest alpha"):
+        table.add_column(col)
+    for r in rows:
+        table.add_row(r.labeller, str(r.ratings),
+                      f"{r.bias:+.2f}" + ("" if r.calibrated else " (not fitted)"),
+                      f"{r.scale:.2f}", fmt(r.rho_consensus), fmt(r.mae_consensus),
+                      str(r.repeats), fmt(r.exact_repeat), fmt(r.alpha_repeat))
+    console = Console()
+    console.print(table)
+    agree = summary["agreement"]
+    alpha = "undefined" if agree["alpha"] is None else f"{agree['alpha']:.3f}"
+    console.print(f"agreement between labellers: Krippendorff's alpha (ordinal) {alpha} over "
+                  f"{agree['trajectories']} trajectories rated by two or more of "
+                  f"{agree['people']} people")
+    console.print("bias: rating points relative to the average labeller; scale: spread "
+                  "relative to the average labeller (1)")
+    console.print(f"wrote {out / 'labels-quality.json'} and {plot}")
+    return 0
+
+
 def _export(args: argparse.Namespace) -> int:
     from coactive.datasets.io import atomic_write_bytes, write_parquet_atomic
     from coactive.errors import ConfigError
     from coactive.labeling.service.store import read_snapshot
 
+    if args.fmt != "table":
+        from coactive.datasets import Dataset
+        from coactive.labeling.export import export
+
+        res = export(Dataset(args.dataset), args.out, args.fmt)
+        skipped = f" ({res.left_out} left out: trajectories not in the dataset)" \
+            if res.left_out else ""
+        print(f"wrote {res.written} preference judgements ({args.fmt}) to {res.path}{skipped}")
+        return 0
     suffix = args.out.suffix.lower()
     if suffix not in (".csv", ".parquet"):
         raise ConfigError(f"--out must end in .csv or .parquet, got {args.out.name!r}")

@@ -11,6 +11,10 @@ texts), so the two agree:
   it, with ties already broken (by candidate index); it is what a robot executing the list
   actually achieves.
 
+How a rating becomes a gain is :func:`rating_gain` (``linear``: the rating itself, the default;
+``exponential``: 2^r - 1). A consensus of several people's ratings averages their *gains*
+(:mod:`coactive.reports.study.gains`), so the gain function is applied per rating first.
+
 Regret is measured with the user's true scores over the candidate set the robot ranked (paper
 section 3): ``max(s*) - s*(chosen)``.
 """
@@ -20,6 +24,22 @@ from __future__ import annotations
 import numpy as np
 
 from coactive.errors import ConfigError
+
+
+GAIN_KINDS: tuple[str, ...] = ("linear", "exponential")
+"""How ratings become nDCG gains (:func:`rating_gain`)."""
+
+
+def rating_gain(ratings, kind: str = "linear") -> np.ndarray:
+    """The nDCG gains of Likert ratings: ``linear`` r (scikit-learn's ``ndcg_score``, the
+    default) or ``exponential`` 2^r - 1 (the IR texts'). Works elementwise, so a consensus can
+    average the gains of each rater's rating."""
+    r = np.asarray(ratings, dtype=np.float64)
+    if kind == "linear":
+        return r.copy()
+    if kind == "exponential":
+        return np.exp2(r) - 1.0
+    raise ConfigError(f"gain kind must be one of {GAIN_KINDS}, got {kind!r}")
 
 
 def _check_k(k: int, n: int) -> int:
@@ -109,4 +129,5 @@ def average_regret(regrets) -> np.ndarray:
     return np.cumsum(r) / np.arange(1, r.size + 1)
 
 
-__all__ = ["average_regret", "ndcg_at_k", "ndcg_from_scores", "regret"]
+__all__ = ["GAIN_KINDS", "average_regret", "ndcg_at_k", "ndcg_from_scores", "rating_gain",
+           "regret"]

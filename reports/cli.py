@@ -41,6 +41,22 @@ def register(subparsers) -> None:
     p.add_argument("--seeds", type=int, help="seeds per cell")
     p.add_argument("--seed", type=int, help="base seed")
     p.add_argument("--tasks", type=_names, help="task ids (default: every base task)")
+    p.add_argument("--gains-from", dest="gains_from", metavar="SOURCE",
+                   help="ground truth: simulated (the user's labels, default), human (the "
+                        "consensus of everyone who rated) or human:NAME (one person)")
+    p.add_argument("--consensus", choices=("mean", "calibrated"),
+                   help="how several people's ratings combine (default mean; calibrated "
+                        "removes each labeller's bias and scale first)")
+    p.add_argument("--skip-unrated", dest="skip_unrated", action="store_true", default=None,
+                   help="with human gains, skip tasks whose candidates are not all rated "
+                        "(default: refuse the study, listing them)")
+    p.add_argument("--pretrain-from", dest="pretrain_from", metavar="SOURCE",
+                   help="what pre-trained learners train on: simulated (the study's user, "
+                        "default), human or human:NAME (the labelling service's re-rank and "
+                        "side-by-side events)")
+    p.add_argument("--persona-file", dest="persona_files", action="append", metavar="FILE",
+                   help="a persona file (`coactive users fit`) whose persona --persona may "
+                        "name; repeatable")
     p.add_argument("--workers", type=int, default=0,
                    help="Ray CPUs (default all cores; -1: in this process, no Ray)")
     p.add_argument("--batch-size", type=int, default=0, dest="batch_size",
@@ -66,7 +82,8 @@ def register(subparsers) -> None:
 
 
 _OVERRIDES = ("algorithms", "user", "personas", "alphas", "noises", "feedback", "rounds",
-              "seeds", "seed", "tasks")
+              "seeds", "seed", "tasks", "gains_from", "consensus", "skip_unrated",
+              "pretrain_from", "persona_files")
 
 
 def _study(args) -> int:
@@ -74,8 +91,13 @@ def _study(args) -> int:
 
     from coactive.reports.study import RunSettings, load_config, run_study
 
-    cfg = load_config(args.preset, args.config,
-                      {k: getattr(args, k) for k in _OVERRIDES if getattr(args, k) is not None})
+    over = {k: getattr(args, k) for k in _OVERRIDES if getattr(args, k) is not None}
+    if args.persona_files and args.personas is None:
+        # a persona file alone: study its persona
+        from coactive.labeling.persona_files import load_persona_file
+
+        over["personas"] = tuple(load_persona_file(f).name for f in args.persona_files)
+    cfg = load_config(args.preset, args.config, over)
     settings = RunSettings(workers=args.workers, ray_address=args.ray_address,
                            batch_size=args.batch_size, record=args.record)
     bar = tqdm(total=0, unit="cell", desc=f"study {cfg.study}")

@@ -728,6 +728,9 @@ def build_report(run: str | Path) -> Report:
               f"{study.get('coactive_version')}; dataset {study.get('dataset')}."),
     ]
     meta = StudyLearners.of(study, list(df["algorithm"].unique()))
+    from coactive.reports.people import people_blocks
+
+    blocks += people_blocks(study, df, meta.label)  # gains and pre-training from people
     verdicts = compute_verdicts(df, cells, meta)
     if verdicts:
         blocks.append(("h2", "Verdicts"))

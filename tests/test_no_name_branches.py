@@ -39,6 +39,11 @@ the experiments it declares name their learners, and nothing branches there)."""
 
 NAMES = frozenset(LEARNER_NAMES) | frozenset(USER_NAMES)
 
+ORDINARY_WORDS = frozenset({"ratings"})
+"""User names that are also ordinary words of the service's JSON (``"ratings"``: the rating
+counts of ``/api/stats`` and ``labels stats``). As a dict key or a constant subscript they are
+that word, not the user; in a comparison, a ``startswith`` or a ``match`` they still count."""
+
 
 def is_name(value: object) -> bool:
     """A learner or user name, or a prefix/suffix fragment of one (``tpp:``, ``-pretrained``)."""
@@ -73,9 +78,10 @@ def offences(source: str) -> list[tuple[int, str]]:
                 found += [(node.func.attr, v) for v in _constants(arg)]
         elif isinstance(node, ast.Dict):
             found += [("dict key", v) for k in node.keys if k is not None
-                      for v in _constants(k)]
+                      for v in _constants(k) if v not in ORDINARY_WORDS]
         elif isinstance(node, ast.Subscript):
-            found += [("subscript", v) for v in _constants(node.slice)]
+            found += [("subscript", v) for v in _constants(node.slice)
+                      if v not in ORDINARY_WORDS]
         elif isinstance(node, ast.MatchValue):
             found += [("match case", v) for v in _constants(node.value)]
         out += [(node.lineno, f"{kind} on {v!r}") for kind, v in found if is_name(v)]
@@ -97,11 +103,14 @@ if name.startswith("tpp:"): pass
 """
     found = offences(bad)
     assert sorted(line for line, _ in found) == [2, 3, 4, 4, 5, 6, 7, 9, 10], found
+    assert [line for line, _ in offences('if user == "ratings": pass\n')] == [1]
     good = '''
 """Docstrings may say tpp and expert."""
 if spec.capabilities.online: pass
 raise ValueError(f"unknown learner {name!r}; try 'tpp'")
 learner = make_learner("tpp")
+stats = {"ratings": 3}
+n = stats["ratings"]
 '''
     assert offences(good) == []
 

@@ -56,7 +56,12 @@ def ordinal_alpha(labellers: list[str], units: list[str], ratings: list[int]) ->
 
 
 def table_alpha(labels: pa.Table) -> float | None:
-    """:func:`ordinal_alpha` of a ``labels`` table (units are trajectories)."""
+    """:func:`ordinal_alpha` of a ``labels`` table (units are trajectories; repeats, the
+    service's unannounced re-showings, are left out: they are not a second labeller)."""
+    import pyarrow.compute as pc
+
+    if "repeat" in labels.column_names:
+        labels = labels.filter(pc.invert(pc.fill_null(labels.column("repeat"), False)))
     return ordinal_alpha(
         labels.column("labeller").to_pylist(),
         labels.column("trajectory_id").to_pylist(),

@@ -7,7 +7,9 @@ TOKEN`` and labels are attributed to the token's labeller, never to anything the
 - ``GET /api/next?mode=likert|rerank|pairwise``: the next unit of work for this labeller
   (leased to them), or 204 when nothing is left for them.
 - ``POST /api/ratings`` ``{"trajectory_id", "rating": 1..5}``: 201 with the stored label once
-  it is durable.
+  it is durable. A small fraction of what ``/api/next?mode=likert`` hands out is, unannounced,
+  a trajectory the labeller already rated (``--repeat-fraction``); its rating is stored with
+  ``repeat`` true (test-retest agreement) and counts nowhere else.
 - ``POST /api/rerank`` ``{"task_id", "shown_id", "feedback_id"}``: the first trajectory of the
   ranking the labeller found better than the top one (``feedback_id == shown_id``: none was).
 - ``POST /api/pairwise`` ``{"shown_id", "other_id", "preference": better|worse|equal}``:
@@ -45,7 +47,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from coactive.errors import ConfigError, DatasetError
 from coactive.labeling.service.agreement import label_stats
-from coactive.labeling.service.assign import Assigner, AssignmentError
+from coactive.labeling.service.assign import Assigner, AssignmentError, Repeats
 from coactive.labeling.service.auth import Labeller, Registry
 from coactive.labeling.service.catalog import Catalog
 from coactive.labeling.service.store import LabelStore, iso, utc_now_us
@@ -124,6 +126,7 @@ class Service:
     rerank: Assigner
     pairwise: Assigner
     pair_of: dict[frozenset, tuple[str, str]]
+    repeats: Repeats = field(default_factory=lambda: Repeats(0.0))
     secret: bytes = field(default_factory=lambda: secrets.token_bytes(32))
     id_prefix: str = field(default_factory=lambda: secrets.token_hex(8))
     counter: itertools.count = field(default_factory=itertools.count)
@@ -149,9 +152,14 @@ class Service:
         """Tell the assigners what earlier runs stored (human rows only)."""
         labels = self.store.read("labels")
         labels = labels.filter(pc.equal(labels.column("source"), "human"))
-        for lab, tid in zip(labels.column("labeller").to_pylist(),
-                            labels.column("trajectory_id").to_pylist(), strict=True):
-            self.likert.record(lab, tid)
+        for lab, tid, again in zip(labels.column("labeller").to_pylist(),
+                                   labels.column("trajectory_id").to_pylist(),
+                                   labels.column("repeat").to_pylist(), strict=True):
+            if again:
+                self.repeats.record_repeat(lab, tid)
+            else:
+                self.likert.record(lab, tid)
+                self.repeats.record_rating(lab, tid)
         fb = self.store.read("feedback")
         fb = fb.filter(pc.equal(fb.column("source"), "human"))
         for lab, kind, task, shown, other in zip(
@@ -179,9 +187,13 @@ def create_app(
     flush_rows: int = 5000,
     flush_interval_s: float = 5.0,
     compact_parts: int = 32,
+    repeat_fraction: float = 0.0,
+    repeat_seed: int | None = None,
 ) -> FastAPI:
     """The service for the dataset in ``dataset_dir``. ``ratings_per_trajectory`` is the
-    number of distinct labellers wanted per unit (trajectory, task or pair). The label store
+    number of distinct labellers wanted per unit (trajectory, task or pair);
+    ``repeat_fraction`` of the Likert units handed out are unannounced repeats (``coactive label
+    serve`` asks for 0.05). The label store
     opens (replaying what a crash left) when the app starts, before it serves requests."""
     dataset_dir = Path(dataset_dir)
     if ratings_per_trajectory < 1:
@@ -200,6 +212,7 @@ def create_app(
                         ratings_per_trajectory, lease_seconds=lease_seconds),
         pairwise=Assigner(pairs, ratings_per_trajectory, lease_seconds=lease_seconds),
         pair_of={frozenset(p): p for p in pairs},
+        repeats=Repeats(repeat_fraction, seed=repeat_seed),
     )
 
     @asynccontextmanager
@@ -282,6 +295,7 @@ def create_app(
             tid = svc.likert.next_for(lab.name)
             if tid is None:
                 return Response(status_code=204)
+            tid = svc.repeats.choose(lab.name, tid) or tid  # unannounced: the same answer
             c = svc.catalog.by_id[tid]
             # JSONResponse directly: plain JSON types already, no encoder pass needed
             return JSONResponse({"mode": mode, **svc.catalog.info(c.task_id),
@@ -323,10 +337,20 @@ def create_app(
         """Store a Likert rating; answers once it is durable."""
         c = clip(body.trajectory_id)
         now = utc_now_us()
+        again = svc.repeats.take(lab.name, c.trajectory_id)
         row = {"label_id": svc.new_id(), "trajectory_id": c.trajectory_id,
                "task_id": c.task_id, "labeller": lab.name, "source": "human",
-               "rating": body.rating, "created_at": now, "persona": None, "seed": None}
-        await store_judgement(svc.likert, c.trajectory_id, lab.name, "labels", row)
+               "rating": body.rating, "created_at": now, "persona": None, "seed": None,
+               "repeat": again}
+        if again:  # a repeat: stored, never a judgement of the assigner
+            try:
+                await svc.store.append("labels", row)
+            except (DatasetError, OSError) as exc:
+                svc.repeats.untake(lab.name, c.trajectory_id)
+                raise _fail(503, f"not stored, try again: {exc}") from None
+        else:
+            await store_judgement(svc.likert, c.trajectory_id, lab.name, "labels", row)
+            svc.repeats.record_rating(lab.name, c.trajectory_id)
         out = {k: row[k] for k in ("label_id", "trajectory_id", "task_id", "labeller", "rating")}
         return JSONResponse({**out, "created_at": iso(now)}, status_code=201)
 
@@ -395,6 +419,8 @@ def create_app(
                 raise _fail(422, "skipping in likert mode needs trajectory_id")
             unit: Any = clip(body.trajectory_id).trajectory_id
             assigner = svc.likert
+            if svc.repeats.drop(lab.name, unit):
+                return {"skipped": True, "mode": body.mode}
         elif body.mode == "rerank":
             if body.task_id is None:
                 raise _fail(422, "skipping in rerank mode needs task_id")

@@ -9,10 +9,15 @@ to anyone else, so labellers working at the same time do not pile onto the same 
 
 Units are handed out in their given order, filling one before moving on, so that complete
 units (the ones agreement can be computed on) appear early. All methods are thread-safe.
+
+:class:`Repeats` re-shows, unannounced, a small fraction of the trajectories a labeller has
+already rated, so that each labeller's test-retest agreement can be measured; a repeat is
+stored marked as one and never counts as a judgement here.
 """
 
 from __future__ import annotations
 
+import random
 import threading
 import time
 from collections.abc import Callable, Hashable, Sequence
@@ -203,4 +208,86 @@ class Assigner:
             return made, self.k * len(self.units)
 
 
-__all__ = ["AssignmentError", "Assigner", "Progress"]
+class Repeats:
+    """Which already rated unit a labeller is shown again, unannounced, and when.
+
+    Each time the assigner hands a labeller a *new* unit, with probability ``fraction`` they
+    are shown instead one of the units they rated earlier (not one of their last
+    :attr:`MIN_GAP`, and each unit at most once per labeller); the new unit stays leased to
+    them and comes next. Asking again before answering shows the same repeat.
+    """
+
+    MIN_GAP = 3
+    """A repeat is never one of the labeller's last this many rated units (too easy to
+    recognise)."""
+
+    def __init__(self, fraction: float = 0.05, *, seed: int | None = None) -> None:
+        if not (isinstance(fraction, (int, float)) and 0.0 <= fraction <= 1.0):
+            raise ConfigError(f"repeat fraction must be in [0, 1], got {fraction!r}")
+        self.fraction = float(fraction)
+        self._rng = random.Random(seed)
+        self._lock = threading.Lock()
+        self._rated: dict[str, list[Hashable]] = {}
+        self._repeated: dict[str, set[Hashable]] = {}
+        self._pending: dict[str, Hashable] = {}
+        self._shown: dict[str, Hashable] = {}  # the new unit last handed out (asked again?)
+
+    def record_rating(self, labeller: str, unit: Hashable) -> None:
+        """``labeller`` rated ``unit`` (an original rating, stored or read back at start-up)."""
+        with self._lock:
+            rated = self._rated.setdefault(labeller, [])
+            if unit not in rated:
+                rated.append(unit)
+
+    def record_repeat(self, labeller: str, unit: Hashable) -> None:
+        """``labeller`` answered a repeat of ``unit`` (read back at start-up)."""
+        with self._lock:
+            self._repeated.setdefault(labeller, set()).add(unit)
+
+    def choose(self, labeller: str, new_unit: Hashable) -> Hashable | None:
+        """The repeat to show instead of ``new_unit`` (just handed out by the assigner), or
+        None to show ``new_unit``."""
+        with self._lock:
+            pending = self._pending.get(labeller)
+            if pending is not None:
+                return pending
+            if self._shown.get(labeller) == new_unit:  # asked again: no new draw
+                return None
+            self._shown[labeller] = new_unit
+            done = self._repeated.get(labeller, set())
+            rated = self._rated.get(labeller, [])
+            pool = [u for u in rated[: max(0, len(rated) - self.MIN_GAP)] if u not in done]
+            if pool and self.fraction > 0 and self._rng.random() < self.fraction:
+                unit = pool[self._rng.randrange(len(pool))]
+                self._pending[labeller] = unit
+                return unit
+            return None
+
+    def take(self, labeller: str, unit: Hashable) -> bool:
+        """Whether a rating of ``unit`` by ``labeller`` answers the repeat they were shown (it
+        is then no longer pending; :meth:`untake` if it could not be stored)."""
+        with self._lock:
+            if self._pending.get(labeller) != unit:
+                return False
+            del self._pending[labeller]
+            self._repeated.setdefault(labeller, set()).add(unit)
+            return True
+
+    def untake(self, labeller: str, unit: Hashable) -> None:
+        """Undo :meth:`take` (the repeat's rating was not stored)."""
+        with self._lock:
+            self._repeated.get(labeller, set()).discard(unit)
+            self._pending[labeller] = unit
+
+    def drop(self, labeller: str, unit: Hashable) -> bool:
+        """``labeller`` skipped ``unit``: if it was their pending repeat, forget it (it is not
+        shown again) and return True."""
+        with self._lock:
+            if self._pending.get(labeller) != unit:
+                return False
+            del self._pending[labeller]
+            self._repeated.setdefault(labeller, set()).add(unit)
+            return True
+
+
+__all__ = ["AssignmentError", "Assigner", "Progress", "Repeats"]

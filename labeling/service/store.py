@@ -48,7 +48,7 @@ import pyarrow as pa
 
 from coactive.atomic import fsync_dir as _fsync_dir
 from coactive.datasets.io import part_files, read_table, write_parquet_atomic
-from coactive.datasets.schemas import conform, schema
+from coactive.datasets.schemas import conform, fill_added, schema
 from coactive.errors import ConfigError, DatasetError
 
 log = logging.getLogger(__name__)
@@ -90,7 +90,7 @@ def rows_to_table(rows: list[dict[str, Any]], table: str) -> pa.Table:
             cols[f.name] = pa.array(values, pa.int64()).cast(f.type)
         else:
             cols[f.name] = pa.array(values, f.type)
-    return conform(pa.table(cols), table)
+    return fill_added(conform(pa.table(cols), table), table)  # a row of an older version
 
 
 @dataclass

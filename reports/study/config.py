@@ -39,6 +39,10 @@ VARIANT_KINDS: tuple[str, ...] = ("object", "env", "both")
 DEFAULT_MMP_C_GRID: tuple[float, ...] = C_GRID
 """The grid C is chosen from in hindsight (one grid: MMP-online's :data:`C_GRID`)."""
 HINDSIGHT_SELECTIONS: tuple[str, ...] = ("study", "cell")
+ADDED_FIELDS: tuple[str, ...] = ("gains_from", "consensus", "skip_unrated", "pretrain_from",
+                                 "persona_files")
+"""Fields added after the first studies were run: left out of the fingerprint while at their
+default (:meth:`StudyConfig.fingerprint`)."""
 
 
 def _floats(values: Iterable[Any], name: str) -> tuple[float, ...]:
@@ -123,10 +127,30 @@ class StudyConfig:
     all of the study's tasks and seeds -- the paper's "C chosen in hindsight". ``cell``: the
     best value for each task and seed on its own, which favours such a learner further (a
     best-of-grid pick on each cell's noise)."""
+    gains_from: str = "simulated"
+    """Where the ground truth (nDCG's gains, Oracle-SVM's ratings, the ratings user's s*)
+    comes from: ``simulated`` (the study's user's 1-5 labels), ``human`` (the consensus of
+    everyone who rated in the labelling service) or ``human:NAME`` (one person's ratings);
+    :mod:`coactive.reports.study.gains`."""
+    consensus: str = "mean"
+    """How several people's ratings of a trajectory combine (``gains_from = "human"``):
+    ``mean`` (the mean of their gains) or ``calibrated`` (each labeller's bias and scale,
+    fitted over everything they rated, removed first)."""
+    skip_unrated: bool = False
+    """With people's gains, skip the tasks whose candidates are not all rated (the report
+    lists them) instead of refusing the study."""
+    pretrain_from: str = "simulated"
+    """Whose feedback pre-trained learners train on: ``simulated`` (the study's user plays the
+    training tasks, ``pretrain_rounds`` each), or ``human`` / ``human:NAME`` (the labelling
+    service's re-rank and side-by-side events on them); :mod:`coactive.reports.study.
+    pretraining`. ``pretrain_on`` still chooses the tasks."""
+    persona_files: tuple[str, ...] = ()
+    """Persona files (``coactive users fit``) whose personas ``personas`` may name, besides the
+    built-in ones and the dataset's own (``DIR/personas/NAME.json``)."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        for name in ("algorithms", "personas", "variants"):
+        for name in ("algorithms", "personas", "variants", "persona_files"):
             set_(self, name, _names(getattr(self, name)))
         set_(self, "personas", self.personas or ("default",))
         set_(self, "alphas", _floats(self.alphas, "alphas"))
@@ -192,6 +216,32 @@ class StudyConfig:
                               f"{self.until_satisfied!r}")
         if self.subsample == 1:
             raise ConfigError("subsample must be 0 (whole set) or at least 2 candidates")
+        self._check_people()
+
+    def _check_people(self) -> None:
+        """The fields of people's ground truth and pre-training (``gains_from`` ...)."""
+        from coactive.labeling.quality import CONSENSUS_METHODS
+        from coactive.labeling.sources import parse_source
+
+        gains = parse_source(self.gains_from, what="gains_from")
+        object.__setattr__(self, "gains_from", gains.text)
+        object.__setattr__(self, "pretrain_from",
+                           parse_source(self.pretrain_from, what="pretrain_from").text)
+        if self.consensus not in CONSENSUS_METHODS:
+            raise ConfigError(f"consensus must be one of {CONSENSUS_METHODS}, got "
+                              f"{self.consensus!r}")
+        if self.consensus != "mean" and not (gains.human and gains.labeller is None):
+            raise ConfigError(f"consensus {self.consensus!r} combines several people's ratings: "
+                              f"it needs gains_from 'human', got {gains.text!r}")
+        if not isinstance(self.skip_unrated, bool):
+            raise ConfigError(f"skip_unrated must be true or false, got {self.skip_unrated!r}")
+        caps = users.spec(self.user).capabilities
+        if caps.ratings and not gains.human:
+            raise ConfigError(f"user {self.user!r} answers with people's ratings: give "
+                              f"gains_from 'human' or 'human:NAME' (got {gains.text!r})")
+        if not caps.edits and self.feedback in ("zerog", "rerank+zerog"):
+            raise ConfigError(f"user {self.user!r} cannot score zero-G edits (new trajectories "
+                              f"nobody rated): use feedback 'rerank' or 'alpha'")
 
     # ----------------------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -207,8 +257,17 @@ class StudyConfig:
         return out
 
     def fingerprint(self) -> str:
-        """A hash of everything a cell computes from."""
-        return hashlib.sha1(json.dumps(self.to_dict(), sort_keys=True).encode()).hexdigest()[:16]
+        """A hash of everything a cell computes from. Fields added later (:data:`ADDED_FIELDS`)
+        count only when they differ from their default, so a RUN made before they existed
+        still resumes."""
+        d = self.to_dict()
+        defaults = {f.name: f.default for f in dataclasses.fields(self)
+                    if f.default is not dataclasses.MISSING}
+        for name in ADDED_FIELDS:
+            default = defaults.get(name)
+            if d.get(name) == (list(default) if isinstance(default, tuple) else default):
+                d.pop(name, None)
+        return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
     def seed_values(self) -> tuple[int, ...]:
         """The seed of each seed index, as recorded in the ``seed`` column."""

@@ -7,6 +7,12 @@ registries (the specs travel with the context, so that a learner registered in a
 runs on Ray workers too), and precomputes what does not depend on the cell: the user's true
 scores s* and 1-5 Likert gains of each task's candidates, per persona, for users whose
 scores do not depend on the seed.
+
+With people's ratings as the ground truth (``gains_from``) or people's feedback as the
+pre-training (``pretrain_from``), :mod:`coactive.reports.study.gains` and
+:mod:`coactive.reports.study.pretraining` check coverage and build what the cells read
+(:attr:`StudyContext.truth`, :attr:`StudyContext.pretraining`); personas not built in are
+resolved here, once, from the dataset's ``personas/`` and the study's persona files.
 """
 
 from __future__ import annotations
@@ -25,10 +31,13 @@ from coactive.labeling.base import PreferenceModel, UserCapabilities
 from coactive.labeling.feedback import default_featurizer
 from coactive.labeling.likert import LikertLabeller
 from coactive.labeling.preferences import LinearUser
+from coactive.labeling.sources import parse_source
 from coactive.learners import registry as learners
 from coactive.learners.scaling import FeatureScaler
 from coactive.reports.study.config import StudyConfig
+from coactive.reports.study.gains import HumanTruth, PeopleData
 from coactive.reports.study.grid import Cell, build_grid, cell_personas, study_tasks
+from coactive.reports.study.pretraining import human_pretraining
 from coactive.seeding import derive_seed
 
 MODEL_SEED_KEY = "linear-user"
@@ -60,10 +69,20 @@ class StudyContext:
     """phi of zero-G edits, scaled like ``sets`` (None: the users' default featurizer)."""
     scores: Mapping[tuple[str | None, str], np.ndarray] = field(default_factory=dict)
     """(persona, task id) -> (n,) the user's s* of the task's candidates (users not seeded)."""
+    # -- people in the benchmark (reports.study.gains, reports.study.pretraining) -----------
+    truth: HumanTruth | None = None
+    """People's ratings as the ground truth (``gains_from`` human), else None."""
+    pretraining: Mapping[str, tuple] | None = None
+    """task id -> pre-training records from people's feedback (``pretrain_from`` human),
+    else None (pre-trained learners play the study's user on the training tasks)."""
+    persona_objects: Mapping[str, Any] = field(default_factory=dict)
+    """persona name -> what the user's factory takes, for personas found in persona files."""
+    people: Mapping[str, Any] = field(default_factory=dict)
+    """What ``study.json`` and the report say about the people (gains, pre-training)."""
 
     def model(self, persona: str | None, seed: int) -> PreferenceModel:
         """The user's hidden preference model for a cell of seed ``seed``."""
-        return self.user.make(persona=persona, seed=derive_seed(seed, MODEL_SEED_KEY))
+        return make_model(self.user, persona, seed, self.truth, self.persona_objects)
 
     def preference(self, cell: Cell, task_ids: Sequence[str]) -> CachedPreference:
         """The cell's hidden preference model, serving the known s* of ``task_ids``'
@@ -80,7 +99,11 @@ class StudyContext:
         return CachedPreference(model, s)
 
     def task_gains(self, cell: Cell, pref: PreferenceModel, task_id: str) -> np.ndarray:
-        """(n,) 1-5 gains of a task's candidates for the cell's user (nDCG and Oracle-SVM)."""
+        """(n,) 1-5 gains of a task's candidates for the cell's user (nDCG and Oracle-SVM);
+        with people's ratings as the ground truth, their consensus gains (already through the
+        gain function: :class:`~coactive.reports.study.gains.HumanTruth`)."""
+        if self.truth is not None:
+            return self.truth.gains[task_id]
         if self.user.capabilities.seeded:
             return likert_gains(pref.score(self.sets[task_id]), self.sets[task_id], pref)
         return self.gains[(cell.persona, task_id)]
@@ -124,6 +147,18 @@ class CachedPreference(PreferenceModel):
     @property
     def labeller_id(self) -> str:
         return self.model.labeller_id
+
+
+def make_model(user: users.UserSpec, persona: str | None, seed: int,
+               truth: HumanTruth | None = None,
+               persona_objects: Mapping[str, Any] | None = None) -> PreferenceModel:
+    """The user's model for ``persona`` and cell ``seed``: a persona found in a persona file
+    as its object, and people's consensus ratings for a user answering with them."""
+    found = (persona_objects or {}).get(persona, persona) if persona is not None else None
+    answers_with_ratings = user.capabilities.ratings and truth is not None
+    return user.make(persona=found, seed=derive_seed(seed, MODEL_SEED_KEY),
+                     ratings=truth.ratings if answers_with_ratings else None,
+                     ratings_source=truth.source if answers_with_ratings else None)
 
 
 def likert_gains(scores: np.ndarray, cs: CandidateSet,
@@ -187,16 +222,30 @@ def build_context(config: StudyConfig,
         own = t.split("~")[0]
         ids = [b for b in base if config.pretrain_on == "base" or b != own]
         train_ids[t] = tuple(ids) if needs_training else ()
+    people = _people_coverage(config, ds, user, specs, test, train_ids)
+    if people is not None:
+        test, train_ids = people[1], people[2]
     load = sorted(set(test) | {b for ids in train_ids.values() for b in ids})
     raw = {cs.task_id: cs for cs in ds.candidate_sets(load, with_trajectories=True)}
     # One scaler for all learners and users, fitted on every loaded set (unsupervised).
     sets, scaler = scale(list(raw.values()))
     personas = tuple(p for p in cell_personas(config))
+    search = [ds.path, *config.persona_files]
+    persona_objects = {p: user.resolve_persona(p, search) for p in personas if p is not None}
+    truth = None if people is None else people[0].truth(sets, load, GAIN)
+    pretraining, summary = None, {} if people is None else dict(people[0].summary)
+    if parse_source(config.pretrain_from).human:
+        pretraining, summary["pretraining"] = human_pretraining(config.pretrain_from, ds, sets,
+                                                                train_ids)
+    if summary:
+        summary["answered_by"] = {"user": user.name, "label": user.label,
+                                  "ratings": user.capabilities.ratings}
     gains: dict[tuple[str | None, str], np.ndarray] = {}
     scores: dict[tuple[str | None, str], np.ndarray] = {}
     if not user.capabilities.seeded:
         for p in personas:
-            model = user.make(persona=p, seed=0)  # not seeded: the same for every seed
+            # not seeded: the same for every seed
+            model = make_model(user, p, 0, truth, persona_objects)
             from_labels = labels_gains(ds, raw, model.labeller_id)
             for t in load:
                 scores[(p, t)] = np.asarray(model.score(sets[t]), dtype=np.float64)
@@ -206,9 +255,39 @@ def build_context(config: StudyConfig,
     ctx = StudyContext(config=config, sets=sets, train_ids=train_ids, user=user,
                        learners=specs, gains=gains,
                        persona_names=personas if user.capabilities.personas else (None,),
-                       featurizer=ScaledFeaturizer(scaler), scores=scores)
+                       featurizer=ScaledFeaturizer(scaler), scores=scores, truth=truth,
+                       pretraining=pretraining, persona_objects=persona_objects,
+                       people=summary)
     return ctx, build_grid(config, test)
 
 
-__all__ = ["CachedPreference", "ScaledFeaturizer", "StudyContext", "build_context",
-           "labels_gains", "likert_gains", "scale"]
+GAIN = "linear"
+"""The gain function people's ratings pass through before their consensus (issue 12 makes it
+the study's ``ndcg_gain``; :func:`coactive.learners.metrics.rating_gain`)."""
+
+
+def _people_coverage(config: StudyConfig, ds: Dataset, user: users.UserSpec,
+                     specs: Mapping[str, learners.LearnerSpec], test: list[str],
+                     train_ids: dict[str, tuple[str, ...]]):
+    """With people's ratings as the ground truth: (their data, the test tasks and training
+    tasks left once coverage is checked); else None."""
+    if not parse_source(config.gains_from).human:
+        return None
+    people = PeopleData.load(ds, config.gains_from, config.consensus)
+    # Training tasks need the ground truth where a learner fits on it, or where the ratings
+    # user answers on them (pre-training played with the study's user).
+    train_needs = any(s.capabilities.fit_on_ratings for s in specs.values()) or (
+        user.capabilities.ratings and not parse_source(config.pretrain_from).human
+        and any(s.pretrained for s in specs.values()))
+    need = sorted(set(test) | {b for ids in train_ids.values() for b in ids})
+    feats = ds.read_table("features", need, columns=["task_id", "trajectory_id"]).to_pydict()
+    candidates: dict[str, list[str]] = {t: [] for t in need}
+    for t, i in zip(feats["task_id"], feats["trajectory_id"], strict=True):
+        candidates[t].append(i)
+    kept, trains = people.check_coverage(test, train_ids, candidates, train_needs=train_needs,
+                                         skip=config.skip_unrated)
+    return people, kept, trains
+
+
+__all__ = ["GAIN", "CachedPreference", "ScaledFeaturizer", "StudyContext", "build_context",
+           "labels_gains", "likert_gains", "make_model", "scale"]

@@ -2,7 +2,9 @@
 CoactiveEnv` against the cell's simulated user, and the rows it produces.
 
 Before round 1 a learner that trains on the study's training tasks does so: a pre-trained
-learner plays the same interaction on them first (``pretrain_rounds`` per task); a learner
+learner plays the same interaction on them first (``pretrain_rounds`` per task), or replays
+people's feedback on them (``pretrain_from`` human, :mod:`~coactive.reports.study.
+pretraining`); a learner
 fitted on ratings (Oracle-SVM) is fitted on the user's 1-5 ratings of them. A learner that does
 not learn online ranks by a fixed per-candidate score, computed once per task. What each
 learner does is decided by its declared capabilities (:mod:`coactive.learners.registry`).
@@ -62,6 +64,11 @@ def _train(learner: Learner, env: CoactiveEnv, cell: Cell, ctx: StudyContext) ->
     train = [ctx.sets[t] for t in env.train_ids]
     if spec.capabilities.fit_on_ratings:
         learner.fit(train, [ctx.task_gains(cell, env.preference, cs.task_id) for cs in train])
+    elif spec.pretrained and ctx.pretraining is not None:
+        # people's feedback on the training tasks, replayed (reports.study.pretraining)
+        for t in env.train_ids:
+            for rcs, shown, fb_phi in ctx.pretraining.get(t, ()):
+                learner.update(rcs, shown, fb_phi)
     elif spec.pretrained:
         for tcs in train:
             for _ in range(ctx.config.pretrain_rounds):

@@ -128,10 +128,16 @@ def run_study(
                 f"use a new --out directory (differing: "
                 f"{differing(old['config'], config.to_dict())})"
             )
+        was = (old.get("people") or {}).get("fingerprint")
+        now = ctx.people.get("fingerprint")
+        if was != now:
+            raise ConfigError(f"{run} was run on other people's ratings (fingerprint {was}, "
+                              f"now {now}): the labels changed since; use a new --out "
+                              f"directory")
     run.mkdir(parents=True, exist_ok=True)
     write_manifest(run, config, settings, dataset_dir, len(cells),
                    learners={a: s.describe() for a, s in ctx.learners.items()},
-                   user=ctx.user.describe())
+                   user=ctx.user.describe(), people=dict(ctx.people))
     done = clean_partial(run).union(
         *(clean_partial(grid_dir(run, c)) for c in grid_values(config)))
     todo = [c for c in cells if c.key not in done]

@@ -9,7 +9,9 @@ recordings.
   counts, the final top trajectory and its self and cross scores);
 - ``RUN/study.json``: the config, the run settings, ``coactive.__version__``, the seeds, and the
   study's learners and user with their labels and capabilities (so that a report needs no
-  plugin installed);
+  plugin installed); with people's ratings or feedback, ``people``: the source, consensus,
+  agreement, labellers, coverage and skipped tasks, pre-training events
+  (:mod:`coactive.reports.study.gains`);
 - ``RUN/mmp-grid/C=<value>/``: the same three tables for each grid value of a hyper-parameter
   chosen in hindsight over the whole study.
 
@@ -149,9 +151,11 @@ def clean_partial(run: Path) -> set[str]:
 
 def write_manifest(run: Path, config: StudyConfig, settings: RunSettings,
                    dataset_dir: str | Path, n_cells: int, *,
-                   learners: dict[str, Any], user: dict[str, Any]) -> None:
+                   learners: dict[str, Any], user: dict[str, Any],
+                   people: dict[str, Any] | None = None) -> None:
     """``RUN/study.json`` (module docstring)."""
     atomic_write_json(run / "study.json", {
+        **({"people": people} if people else {}),
         "config": config.to_dict(),
         "fingerprint": config.fingerprint(),
         "settings": settings.to_dict(),

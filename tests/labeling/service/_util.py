@@ -83,8 +83,10 @@ class ServerProcess:
         self.log = dataset / f"server-{self.port}.log"
 
     def start(self, timeout: float = 30.0) -> ServerProcess:
+        # No unannounced repeats unless a test asks for them: most tests count ratings exactly.
+        repeats = [] if "--repeat-fraction" in self.args else ["--repeat-fraction", "0"]
         cmd = [sys.executable, "-m", "coactive.labeling.service_cli", "label", "serve",
-               "--dataset", str(self.dataset), "--port", str(self.port), *self.args]
+               "--dataset", str(self.dataset), "--port", str(self.port), *repeats, *self.args]
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         self._logfh = open(self.log, "ab")  # noqa: SIM115
         self.proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=self._logfh,
