@@ -52,10 +52,14 @@ def check_user_named(name: str, seed: int = 0) -> list[str]:
     for k, persona in enumerate(personas):
         rng = np.random.default_rng(seed + k)
         cs = synthetic_candidate_set(catalogue()[k % len(catalogue())], 10, rng)
+        # a user answering with people's ratings is given some: 1-5 of the synthetic set
+        ratings = ({t: float(r) for t, r in zip(cs.trajectory_ids, rng.integers(1, 6, cs.n),
+                                                strict=True)}
+                   if s.capabilities.ratings else None)
         for mode, alpha in (("rerank", 1.0), ("alpha", 0.5)):
             def make(sd: int, mode=mode, alpha=alpha, persona=persona) -> SimulatedUser:
-                return SimulatedUser(s.make(persona=persona, seed=sd), feedback=mode,
-                                     alpha=alpha, seed=sd)
+                return SimulatedUser(s.make(persona=persona, seed=sd, ratings=ratings),
+                                     feedback=mode, alpha=alpha, seed=sd)
 
             check_user(make(seed), cs, rng)
             check_determinism(make, seed, cs)

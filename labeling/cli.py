@@ -148,7 +148,7 @@ __all__ = ["register"]
 
 _USER_FLAGS = (("realisable", "realisable"), ("true_scores", "true scores"),
                ("myopia", "myopia"), ("personas", "personas"), ("seeded", "seeded"),
-               ("needs_trajectories", "trajectories"))
+               ("needs_trajectories", "trajectories"), ("ratings", "people's ratings"))
 
 
 def _users_list(args: argparse.Namespace) -> int:
@@ -168,6 +168,8 @@ def _users_list(args: argparse.Namespace) -> int:
     for r in rows:
         caps = r["capabilities"]
         flags = [text for key, text in _USER_FLAGS if caps.get(key)]
+        if not caps.get("edits", True):
+            flags.append("no zero-G edits")
         if caps.get("noise"):
             flags.append("noise " + ", ".join(f"{k}={v:g}" for k, v in caps["noise"].items()))
         table.add_row(r["name"], r["label"], ", ".join(flags) or "-", r["source"],

@@ -5,11 +5,15 @@ The model behind bias and scale (fitted over everything each person rated)::
 
     r[l, j] - mu = bias[l] + scale[l] * z[j] + noise
 
-with ``mu`` the mean of all ratings, ``z[j]`` trajectory j's latent quality (centred) and, so
-that the model is identified, the biases averaging 0 and the scales' geometric mean 1: a bias
-is in rating points *relative to the average labeller*, at the middle of the scale, and a scale
-of 1.2 spreads ratings 20% wider than the average labeller does. It is fitted by alternating
-least squares. A labeller with fewer than :data:`MIN_OVERLAP` ratings of trajectories someone
+with ``mu`` the mean of all ratings, ``z[j]`` trajectory j's latent quality and, so that the
+model is identified, ``z`` averaging 0 over the ratings and the scales' geometric mean 1: a
+bias is in rating points *relative to the mean rating* (with everyone rating the same
+trajectories, relative to the average labeller), and a scale of 1.2 spreads ratings 20% wider
+than the average labeller does. It is fitted by alternating least squares, except that a
+scale is the ratio of the spreads of the labeller's ratings and of the latent qualities of
+what they rated (a reduced-major-axis slope): a regression slope would shrink with the
+labeller's noise, or with how much they disagree with the others, and the calibration would
+then inflate exactly the ratings it should trust least. A labeller with fewer than :data:`MIN_OVERLAP` ratings of trajectories someone
 else also rated cannot be compared with anyone: they keep bias 0 and scale 1, and are reported
 as not calibrated.
 
@@ -57,7 +61,7 @@ class LabellerEffects:
     centre: float
     """mu: the mean of all ratings the fit saw."""
     bias: Mapping[str, float]
-    """Rating points relative to the average labeller, at the centre of the scale."""
+    """Rating points relative to the mean rating (module docstring)."""
     scale: Mapping[str, float]
     """How widely they spread their ratings, relative to the average labeller (1)."""
     overlap: Mapping[str, int]
@@ -110,21 +114,21 @@ def fit_effects(ratings: pd.DataFrame, *, min_overlap: int = MIN_OVERLAP,
         for i in np.flatnonzero(fit):
             m = (lab == i) & shared
             x, yy = z[traj[m]], y[m]
-            vx = float(np.var(x))
-            if vx > 1e-12:
-                s[i] = float(np.clip(np.cov(x, yy, bias=True)[0, 1] / vx, *SCALE_RANGE))
+            sx = float(np.std(x))
+            if sx > 1e-6:  # a reduced-major-axis slope: noise does not shrink it
+                s[i] = float(np.clip(np.std(yy) / sx, *SCALE_RANGE))
             a[i] = float(np.mean(yy - s[i] * x))
         if fit.any():
-            # the identifying constraints: mean bias 0, geometric-mean scale 1 (module docs)
+            # identifying the scale: geometric-mean scale 1 (module docstring)
             d = float(np.exp(np.mean(np.log(s[fit]))))
-            s_new = s / d
-            c = float(np.mean(a[fit]) / np.mean(s_new[fit]))
-            a = np.where(fit, a - s_new * c, 0.0)
-            s = np.where(fit, s_new, 1.0)
-        # each trajectory's latent quality, given everyone's bias and scale
+            s = np.where(fit, s / d, 1.0)
+            a = np.where(fit, a, 0.0)
+        # each trajectory's latent quality, given everyone's bias and scale, centred over the
+        # ratings (which identifies the biases' level: a bias does not move with a scale)
         num = np.bincount(traj, weights=s[lab] * (y - a[lab]), minlength=len(what))
         den = np.bincount(traj, weights=s[lab] ** 2, minlength=len(what))
         z = num / np.maximum(den, 1e-12)
+        z -= float(np.mean(z[traj]))
         if max(np.max(np.abs(a - old[0])), np.max(np.abs(s - old[1]))) < tol:
             break
     return LabellerEffects(
