@@ -57,7 +57,8 @@ def check_user_named(name: str, seed: int = 0) -> list[str]:
                                                 strict=True)}
                    if s.capabilities.ratings else None)
         for mode, alpha in (("rerank", 1.0), ("alpha", 0.5)):
-            def make(sd: int, mode=mode, alpha=alpha, persona=persona) -> SimulatedUser:
+            def make(sd: int, mode=mode, alpha=alpha, persona=persona,
+                     ratings=ratings) -> SimulatedUser:
                 return SimulatedUser(s.make(persona=persona, seed=sd, ratings=ratings),
                                      feedback=mode, alpha=alpha, seed=sd)
 

@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from coactive.errors import CoactiveError, ConfigError, DatasetError
+from coactive.errors import ConfigError, DatasetError
 
 MIN_PER_TASK = 3
 """Rated candidates a task needs to count (a rank correlation of two is meaningless)."""
@@ -282,8 +282,8 @@ def compare_users(dataset_dir: str | os.PathLike[str], with_: str = "human", *,
             scores = {t: np.asarray(model.score(sets[t]), dtype=np.float64) for t in tasks}
             likert = {t: LikertLabeller(model, noise=0.0).rate(sets[t], scores[t])
                       for t in tasks}
-        except CoactiveError as exc:
-            skipped[cand.label] = f"could not score: {exc}"
+        except Exception as exc:  # a plugin's user that cannot score must not stop the rest
+            skipped[cand.label] = f"could not score: {type(exc).__name__}: {exc}"
             continue
         for p in ppl:
             if p.name not in usable:
@@ -470,8 +470,8 @@ def fit_persona(dataset_dir: str | os.PathLike[str], source: str, name: str, *,
     dataset_dir = Path(dataset_dir)
     src = parse_source(source, what="--from", allowed=("human",))
     ppl = people(read_labels(dataset_dir), src.text)
-    person = next(p for p in ppl if p.name == src.text) if src.labeller is not None or \
-        len(ppl) == 1 else next(p for p in ppl if p.name == "human")
+    # human:NAME: that person; human: everyone's mean (one person alone: them)
+    person = ppl[0] if len(ppl) == 1 else next(p for p in ppl if p.name == src.text)
     tasks = check_enough(person, ratings=MIN_FIT_RATINGS, tasks=MIN_FIT_TASKS, what="fit")
     rng, _ = np_random(seed)
     order = list(rng.permutation(tasks))

@@ -13,9 +13,9 @@ than the average labeller does. It is fitted by alternating least squares, excep
 scale is the ratio of the spreads of the labeller's ratings and of the latent qualities of
 what they rated (a reduced-major-axis slope): a regression slope would shrink with the
 labeller's noise, or with how much they disagree with the others, and the calibration would
-then inflate exactly the ratings it should trust least. A labeller with fewer than :data:`MIN_OVERLAP` ratings of trajectories someone
-else also rated cannot be compared with anyone: they keep bias 0 and scale 1, and are reported
-as not calibrated.
+then inflate exactly the ratings it should trust least. A labeller with fewer than
+:data:`MIN_OVERLAP` ratings of trajectories someone else also rated cannot be compared with
+anyone: they keep bias 0 and scale 1, and are reported as not calibrated.
 
 A *consensus* (:class:`Consensus`) keeps, for every trajectory, the ratings of the people who
 rated it -- as given (``mean``) or with each person's bias and scale removed (``calibrated``:

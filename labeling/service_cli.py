@@ -1,7 +1,7 @@
 """Command line of the labelling service.
 
 - ``coactive label serve --dataset DIR [--host 127.0.0.1] [--port 8000]
-  [--ratings-per-trajectory K] [--admin-token TOKEN]``
+  [--ratings-per-trajectory K] [--admin-token TOKEN] [--repeat-fraction F]``
 - ``coactive labellers add NAME --dataset DIR [--admin]`` (prints the new token)
 - ``coactive labels stats --dataset DIR [--json]``
 - ``coactive labels quality --dataset DIR [--out DIR] [--json]``: per labeller bias, scale,

@@ -25,7 +25,6 @@ import numpy as np
 
 from coactive.errors import ConfigError
 
-
 GAIN_KINDS: tuple[str, ...] = ("linear", "exponential")
 """How ratings become nDCG gains (:func:`rating_gain`)."""
 

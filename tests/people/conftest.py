@@ -12,10 +12,7 @@ from tests.people.scripted import Scenario, build_scenario, copy_dataset
 
 @pytest.fixture(scope="session")
 def scenario(tmp_path_factory: pytest.TempPathFactory) -> Scenario:
-    sc = build_scenario(tmp_path_factory.mktemp("people") / "ds")
-    print(f"\npersona rank correlations (mean Kendall tau over {len(sc.tasks)} tasks): "
-          + ", ".join(f"{a}~{b} {v:.2f}" for (a, b), v in sc.correlations.items()))
-    return sc
+    return build_scenario(tmp_path_factory.mktemp("people") / "ds")
 
 
 @pytest.fixture

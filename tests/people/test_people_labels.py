@@ -16,6 +16,14 @@ from coactive.labeling.sources import human_ratings, read_labels, repeat_pairs
 from tests.people.scripted import PEOPLE
 
 
+def test_the_scripted_personas_differ_on_the_tasks(scenario, capsys):
+    with capsys.disabled():
+        print(f"\npersona rank correlations (mean Kendall tau over {len(scenario.tasks)} "
+              "tasks): " + ", ".join(f"{a}~{b} {v:.2f}"
+                                     for (a, b), v in scenario.correlations.items()))
+    assert all(v < 0.5 for v in scenario.correlations.values())
+
+
 def test_repeats_are_marked_and_never_a_second_rating(scenario):
     labels = read_labels(scenario.path)
     df = labels.to_pandas()

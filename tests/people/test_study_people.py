@@ -159,3 +159,17 @@ def test_pretraining_on_a_consistent_persons_reranks_starts_higher(scenario, tmp
     for r in results.values():
         assert r["tpp-pretrained"] >= r["tpp"] + 0.1
         assert r["mmp-online-pretrained"] >= r["mmp-online"] + 0.05
+
+
+def test_the_environment_api_takes_people_as_the_ground_truth(scenario):
+    import coactive.env
+
+    task = scenario.tasks[2]
+    env = coactive.env.make(scenario.path, tasks=[task], user="ratings", gains_from="human",
+                            rounds=2, seed=0)
+    ctx, _ = env.reset(seed=0)
+    _, g = _consensus(scenario, task)
+    np.testing.assert_allclose(env.true_scores(task), g)  # s* = the people's mean rating
+    _, reward, _, _, info = env.step(np.arange(ctx.candidates.n))
+    assert info["regret"] == pytest.approx(g.max() - g[0]) == -reward
+    assert info["ndcg1"] == pytest.approx(g[0] / g.max())

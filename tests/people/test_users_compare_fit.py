@@ -82,6 +82,9 @@ def test_fit_beats_the_default_persona_on_held_out_tasks_and_is_usable(
                  str(other), "--tasks", scenario.tasks[0], "--rounds", "2", "--workers", "-1",
                  "--no-record"]) == 0
     assert json.loads((run2 / "study.json").read_text())["config"]["personas"] == ["carol-fit"]
+    assert main(["label", "simulate", "--dataset", str(people_dir), "--persona-file",
+                 str(other), "--seed", "1", "--tasks", scenario.tasks[1]]) == 0
+    assert "sim:expert:carol-fit" in capsys.readouterr().out
 
 
 def test_too_few_ratings_is_a_clear_error_and_writes_nothing(people_dir, capsys):
