@@ -304,7 +304,7 @@ def plot_quality(rows: Sequence[LabellerQuality], path: str | Path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     axes[0].bar(x, [r.bias for r in rows], color="#4477aa")
     axes[0].axhline(0, color="k", lw=0.8)
-    axes[0].set_title("bias (rating points vs average labeller)")
+    axes[0].set_title("bias (rating points vs the mean rating)")
     axes[1].bar(x, [r.scale for r in rows], color="#66aa55")
     axes[1].axhline(1, color="k", lw=0.8)
     axes[1].set_title("scale (1 = average labeller)")

@@ -191,8 +191,9 @@ def _quality(args: argparse.Namespace) -> int:
     console.print(f"agreement between labellers: Krippendorff's alpha (ordinal) {alpha} over "
                   f"{agree['trajectories']} trajectories rated by two or more of "
                   f"{agree['people']} people")
-    console.print("bias: rating points relative to the average labeller; scale: spread "
-                  "relative to the average labeller (1)")
+    console.print("bias: rating points relative to the mean rating (the average labeller, "
+                  "when everyone rated the same trajectories); scale: spread relative to the "
+                  "average labeller (1)")
     console.print(f"wrote {out / 'labels-quality.json'} and {plot}")
     return 0
 
