@@ -49,8 +49,8 @@ from coactive.datasets.io import (
 )
 from coactive.datasets.schemas import (
     DATASET_TABLES,
+    READABLE_VERSIONS,
     SCHEMA_VERSIONS,
-    STILL_READ,
     check_values,
     conform,
     features_to_table,
@@ -136,8 +136,8 @@ class Dataset:
         found = m.get("schema_versions") or {}
         for table in DATASET_TABLES:  # a study's tables (rounds, trace, cells) live elsewhere
             expected = SCHEMA_VERSIONS[table]
-            if table in found and int(found[table]) != expected \
-                    and int(found[table]) not in STILL_READ.get(table, ()):
+            readable = READABLE_VERSIONS.get(table, (expected,))
+            if table in found and int(found[table]) not in readable:
                 raise SchemaVersionError(
                     f"table {table!r} of {self.path}: found schema version {found[table]}, "
                     f"expected {expected}; regenerate the dataset with this version of coactive"

@@ -170,7 +170,12 @@ class Learner(BaseEstimator, ABC):
 
     @property
     def name(self) -> str:
-        """The public name used in study results (e.g. ``tpp:robot-arm``, ``mmp-online``)."""
+        """The public name used in study results (e.g. ``tpp:robot-arm``, ``mmp-online``): the
+        registry name it was built under, else the one its hyper-parameters give."""
+        return self.__dict__.get("_registered_name") or self.default_name()
+
+    def default_name(self) -> str:
+        """The name this learner's class and hyper-parameters give (subclasses refine it)."""
         return self._base_name
 
     def fit(self, candidate_sets: Sequence[CandidateSet], ratings=None) -> Learner:

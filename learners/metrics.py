@@ -13,6 +13,10 @@ agree with :func:`sklearn.metrics.ndcg_score`:
   it, with ties already broken (by candidate index); it is what a robot executing the list
   actually achieves.
 
+How a rating becomes a gain is :func:`rating_gain` (``linear``: the rating itself, the default;
+``exponential``: 2^r - 1). A consensus of several people's ratings averages their *gains*
+(:mod:`coactive.reports.study.gains`), so the gain function is applied per rating first.
+
 Regret is measured with the user's true scores over the candidate set the robot ranked (paper
 section 3): ``max(s*) - s*(chosen)``.
 """
@@ -25,16 +29,21 @@ from coactive.errors import ConfigError
 
 GAINS: tuple[str, ...] = ("linear", "exponential")
 """How a rating r becomes an nDCG gain: r, or 2^r - 1."""
+GAIN_KINDS = GAINS
 
 
 def gain_values(ratings, gain: str = "linear") -> np.ndarray:
-    """The nDCG gains of ratings: ``linear`` r, ``exponential`` 2^r - 1 (module docstring)."""
+    """The nDCG gains of ratings: ``linear`` r, ``exponential`` 2^r - 1 (module docstring).
+    Works elementwise, so a consensus can average the gains of each rater's rating."""
     r = np.asarray(ratings, dtype=np.float64)
     if gain == "linear":
-        return r
+        return r.copy()
     if gain == "exponential":
         return np.exp2(r) - 1.0
     raise ConfigError(f"the nDCG gain must be one of {GAINS}, got {gain!r}")
+
+
+rating_gain = gain_values
 
 
 def _check_k(k: int, n: int) -> int:
@@ -124,4 +133,5 @@ def average_regret(regrets) -> np.ndarray:
     return np.cumsum(r) / np.arange(1, r.size + 1)
 
 
-__all__ = ["GAINS", "average_regret", "gain_values", "ndcg_at_k", "ndcg_from_scores", "regret"]
+__all__ = ["GAINS", "GAIN_KINDS", "average_regret", "gain_values", "ndcg_at_k",
+           "ndcg_from_scores", "rating_gain", "regret"]

@@ -121,8 +121,7 @@ class MMPOnline(Learner):
         self.constraints = constraints
         self.top_k = top_k
 
-    @property
-    def name(self) -> str:
+    def default_name(self) -> str:
         stem = "mmp-online" if self.features == "all" else f"mmp-online:{self.features}"
         pre = self.initial_weights is not None or getattr(self, "pretrained_", False)
         return stem + ("-pretrained" if pre else "")

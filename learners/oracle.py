@@ -123,8 +123,7 @@ class OracleSVM(Learner):
         self.tol = tol
         self.max_iter = max_iter
 
-    @property
-    def name(self) -> str:
+    def default_name(self) -> str:
         return "oracle-svm" if self.features == "all" else f"oracle-svm:{self.features}"
 
     def fit(self, candidate_sets: Sequence[CandidateSet], ratings=None) -> OracleSVM:

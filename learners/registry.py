@@ -101,6 +101,9 @@ class LearnerSpec:
         if not isinstance(learner, Learner):
             raise ContractError(f"learner {self.name!r}: its factory returned "
                                 f"{type(learner).__name__}, not a coactive.learners.Learner")
+        # the name results record is the registry's (a variant like mmp-online-exact is an
+        # MMPOnline whose own default name does not say which variant it is)
+        learner.__dict__["_registered_name"] = self.name
         if history is not None:
             learner.fit_feedback(history)
         return learner

@@ -82,8 +82,7 @@ class TPP(Learner):
         self.features = features
         self.initial_weights = initial_weights
 
-    @property
-    def name(self) -> str:
+    def default_name(self) -> str:
         stem = "tpp" if self.features == "all" else f"tpp:{self.features}"
         pre = self.initial_weights is not None or getattr(self, "pretrained_", False)
         return stem + ("-pretrained" if pre else "")
@@ -167,8 +166,7 @@ class AveragedTPP(TPP):
     # the preference perceptron's regret bound is for the last weights' own choices
     capabilities = LearnerCapabilities(pretrain_from_feedback=True)
 
-    @property
-    def name(self) -> str:
+    def default_name(self) -> str:
         stem = "tpp-averaged" if self.features == "all" else f"tpp-averaged:{self.features}"
         pre = self.initial_weights is not None or getattr(self, "pretrained_", False)
         return stem + ("-pretrained" if pre else "")

@@ -812,6 +812,9 @@ def build_report(run: str | Path) -> Report:
     training = _training_text(cfg, meta)
     if training:
         blocks.append(("p", training))
+    from coactive.reports.people import people_blocks
+
+    blocks += people_blocks(study, df, meta.label)  # gains and pre-training from people
     verdicts = compute_verdicts(df, cells, meta)
     if verdicts:
         blocks.append(("h2", "Verdicts"))

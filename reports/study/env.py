@@ -48,7 +48,7 @@ from coactive.datasets.candidates import CandidateSet
 from coactive.errors import ConfigError
 from coactive.labeling.bound import measured_R
 from coactive.labeling.feedback import FeedbackEvent, NoiseModel, SimulatedUser
-from coactive.learners.metrics import gain_values, ndcg_at_k
+from coactive.learners.metrics import ndcg_at_k
 from coactive.reports.study.context import StudyContext, build_context
 from coactive.reports.study.grid import Cell
 from coactive.seeding import derive_seed, np_random
@@ -169,8 +169,7 @@ class CoactiveEnv:
         self._pools: dict[str, np.ndarray] = {}
         for t in self.task_ids:
             self._scores[t] = np.asarray(self.preference.score(ctx.sets[t]), dtype=np.float64)
-            self._ratings[t] = ctx.task_gains(cell, self.preference, t)
-            self._gains[t] = gain_values(self._ratings[t], cfg.ndcg_gain)
+            self._ratings[t], self._gains[t] = ctx.ratings_and_gains(cell, self.preference, t)
             # the candidates the task offers: all, or the better half by this user's s*
             s = self._scores[t]
             self._pools[t] = (np.arange(s.size) if cfg.pool == "all"
