@@ -168,3 +168,25 @@ def test_a_user_without_true_scores_is_refused(tiny_dataset, tmp_path):
             run_study(cfg, tiny_dataset, tmp_path / "o", workers=-1, record=False)
     finally:
         users_registry.unregister("opaque")
+
+
+@pytest.mark.ray
+def test_a_learner_registered_in_a_notebook_runs_on_ray(tiny_dataset, tmp_path):
+    """Ray's workers do not run the driver's register() calls: the study ships each learner's
+    registry entry with its data, so a notebook's learner (here chosen in hindsight, which the
+    workers must look up too) works there as in this process."""
+    from coactive.learners.mmp import MMPOnline
+    from coactive.reports.study import load_config, run_study
+
+    coactive.learners.register("mmp-notebook", MMPOnline, kwargs={"solver": "working-set"})
+    try:
+        cfg = load_config("table1", overrides=dict(algorithms=("mmp-notebook",), rounds=3,
+                                                   seeds=1, tasks=("e01-eggs",),
+                                                   mmp_c_grid=(0.1, 1.0)))
+        run_study(cfg, tiny_dataset, tmp_path / "ray", workers=2, record=False)
+        run_study(cfg, tiny_dataset, tmp_path / "local", workers=-1, record=False)
+        a, b = read_rounds(tmp_path / "ray"), read_rounds(tmp_path / "local")
+        assert set(a["algorithm"]) == {"mmp-notebook"}
+        np.testing.assert_array_equal(a["ndcg1"], b["ndcg1"])
+    finally:
+        coactive.learners.unregister("mmp-notebook")

@@ -358,11 +358,13 @@ class StudyConfig:
         """The seed of each seed index, as recorded in the ``seed`` column."""
         return tuple(derive_seed(self.seed, "seed", i) for i in range(self.seeds))
 
-    def hindsight(self, algorithm: str) -> tuple[str, tuple[float, ...]] | None:
+    def hindsight(self, algorithm: str,
+                  spec: learners.LearnerSpec | None = None) -> tuple[str, tuple[float, ...]] | None:
         """(parameter, grid) of ``algorithm``'s hyper-parameter chosen in hindsight, or None.
         The grid is the study's (``mmp_c_grid`` for C, ``hindsight_grids`` for others), else
-        the learner's declared one."""
-        declared = learners.spec(algorithm).capabilities.hindsight
+        the learner's declared one. ``spec``: the learner's registry entry where the registry
+        may not hold it (a Ray worker, for a learner registered in the driver's notebook)."""
+        declared = (spec or learners.spec(algorithm)).capabilities.hindsight
         if not declared:
             return None
         (param, grid), = declared.items()

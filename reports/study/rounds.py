@@ -54,7 +54,7 @@ def hindsight_value(realisable: bool, rounds: Sequence[Mapping[str, Any]]) -> fl
 
 def make_cell_learner(ctx: StudyContext, cell: Cell, value: float | None) -> Learner:
     spec = ctx.learners[cell.algorithm]
-    hind = ctx.config.hindsight(cell.algorithm)
+    hind = ctx.config.hindsight(cell.algorithm, spec)
     kw = {} if value is None or hind is None else {hind[0]: value}
     return spec.make(**kw)
 
@@ -162,7 +162,7 @@ def run_cell(cell: Cell, ctx: StudyContext) -> CellResult:
     """Play one cell. A cell with ``c`` set plays its learner with that hyper-parameter value
     (study-level selection happens once every cell is done); with per-cell selection a learner
     choosing a value in hindsight is played once per grid value and the best is kept."""
-    hind = ctx.config.hindsight(cell.algorithm)
+    hind = ctx.config.hindsight(cell.algorithm, ctx.learners[cell.algorithm])
     if hind is None or cell.c is not None:
         return play(cell, ctx, cell.c)
     realisable = ctx.user.capabilities.realisable
