@@ -106,13 +106,24 @@ PAPER_TABLE1: MappingProxyType[str, tuple[tuple[float, float], ...]] = MappingPr
 environment, human centric) and the mean, per algorithm of the ``table1`` preset (its one
 Geometric row beside both of our readings of it)."""
 
-PAPER_REFERENCES: MappingProxyType[str, MappingProxyType] = MappingProxyType({
+PAPER_TABLE2: tuple[tuple[tuple[float, float], ...], ...] = (
+    ((5.4, 4.1), (3.3, 3.4), (7.8, 4.9), (3.8, 0.6), (4.0, 1.4)),
+    ((1.8, 1.0), (1.7, 1.3), (4.6, 1.7), (4.3, 1.2), (3.6, 1.2)),
+    ((2.9, 0.8), (2.0, 2.0), (5.0, 2.9), (4.4, 0.7), (3.2, 1.2)),
+    ((3.2, 2.0), (1.5, 0.9), (5.3, 1.9), (3.0, 1.2), (3.7, 1.0)),
+    ((3.6, 1.0), (1.9, 2.1), (5.0, 2.3), (3.5, 1.3), (3.3, 0.6)),
+)
+"""The paper's Table 2 (its user study): per user, mean (sd) of # re-rank feedback, # zero-G
+feedback, time in minutes, and the learned trajectories' self and cross scores (1-5)."""
+
+PAPER_REFERENCES: MappingProxyType[str, Any] = MappingProxyType({
     "table1": PAPER_TABLE1,
+    "user-study": PAPER_TABLE2,
 })
 """Study name -> the paper's numbers the report prints beside that study's table."""
 
 
-def paper_reference(study: str) -> MappingProxyType | None:
+def paper_reference(study: str) -> Any:
     """The paper's table for a study of that name (None: the paper has none)."""
     return PAPER_REFERENCES.get(study)
 
@@ -126,6 +137,6 @@ def preset(name: str) -> dict[str, Any]:
 
 
 __all__ = [
-    "PAPER_REFERENCES", "PAPER_TABLE1", "PRESETS", "TABLE1_ALGORITHMS", "TPP_GROUPS",
-    "USER_STUDY_PERSONAS", "paper_reference", "preset",
+    "PAPER_REFERENCES", "PAPER_TABLE1", "PAPER_TABLE2", "PRESETS", "TABLE1_ALGORITHMS",
+    "TPP_GROUPS", "USER_STUDY_PERSONAS", "paper_reference", "preset",
 ]

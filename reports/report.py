@@ -550,6 +550,59 @@ def user_study_verdicts(cells) -> list[Verdict]:
         {"self": float(arr[:, 0].mean()), "cross": float(arr[:, 1].mean())})]
 
 
+def self_cross_gaps(rows: Sequence[tuple[float, float]]) -> tuple[float, float]:
+    """(mean |self - cross|, mean self - cross) over users' (self, cross) score pairs."""
+    d = np.array([s - c for s, c in rows], dtype=np.float64)
+    return float(np.abs(d).mean()), float(d.mean())
+
+
+def user_study_gap_blocks(cells) -> list[tuple[str, Any]]:
+    """The user study's self - cross gaps beside the paper's (its Table 2)."""
+    from coactive.reports.presets import PAPER_TABLE2
+
+    ours = [(r["self"][0], r["cross"][0]) for r in user_study_table(cells)
+            if math.isfinite(r["cross"][0])]
+    if not ours:
+        return []
+    a, s = self_cross_gaps(ours)
+    pa, ps = self_cross_gaps([(row[3][0], row[4][0]) for row in PAPER_TABLE2])
+    return [("p", f"Self minus cross, per user: mean |self - cross| {a:.2f} and signed "
+                  f"{s:+.2f} Likert points over our {len(ours)} users; the paper's five users "
+                  f"(its Table 2): {pa:.2f} and {ps:+.2f}.")]
+
+
+def persona_blocks(study: dict[str, Any], personas: Sequence[str]) -> list[tuple[str, Any]]:
+    """How the study's personas judge, measured without any learner on the study's dataset:
+    their descriptions, the median rank correlation of their scores over each task's
+    candidates and how often their best candidates differ."""
+    from coactive.datasets import Dataset
+    from coactive.errors import CoactiveError
+    from coactive.labeling.personas import persona_agreement
+    from coactive.labeling.preferences import get_persona
+
+    try:
+        ps = [get_persona(p, (study.get("dataset"),)) for p in personas]
+        ds = Dataset(study["dataset"])
+        tasks = sorted(set(study.get("config", {}).get("tasks") or ds.task_ids()))
+        sets = ds.candidate_sets([t for t in tasks if "~" not in t], with_trajectories=True)
+        agree = persona_agreement(sets, ps)
+    except (CoactiveError, KeyError, OSError):  # the dataset moved, or personas not the expert's
+        return []
+    names = list(agree.personas)
+    corr = [[p, *[f"{v:.2f}" for v in agree.correlation[i]]] for i, p in enumerate(names)]
+    diff = [[p, *[f"{v:.0%}" for v in agree.best_differ[i]]] for i, p in enumerate(names)]
+    return [("h2", "The simulated users: how they differ (no learner)"),
+            ("list", [f"{p.name}: {p.description or '(no description)'}" for p in ps]),
+            ("p", f"Median over the dataset's {len(agree.task_ids)} tasks of the Spearman "
+                  f"correlation of two users' scores over a task's candidates (median over "
+                  f"pairs {agree.median_pairwise:.2f}; the target for people-like disagreement "
+                  f"is at most 0.6):"),
+            ("table", (["", *names], corr)),
+            ("p", f"Share of tasks on which two users' best candidates differ (mean over pairs "
+                  f"{agree.mean_best_differ:.0%}):"),
+            ("table", (["", *names], diff))]
+
+
 def compute_verdicts(df, cells, meta: StudyLearners | None = None) -> list[Verdict]:
     """Every verdict the data of a run supports."""
     meta = meta or StudyLearners.of({}, list(df["algorithm"].unique()))
@@ -898,6 +951,8 @@ def build_report(run: str | Path) -> Report:
                          "by the other users' (cross)."),
                    ("table", (["User", "cells", "# re-rank", "# zero-G", "rounds", "satisfied",
                                "self", "cross"], rows))]
+        blocks += user_study_gap_blocks(cells)
+        blocks += persona_blocks(study, sorted(str(p) for p in cells["persona"].unique()))
     if "C" in cells and cells["C"].notna().any():
         cs = cells[cells["C"].notna()].groupby(["algorithm", "C"]).size()
         how = study.get("config", {}).get("mmp_c_selection", "cell")

@@ -146,7 +146,7 @@ def arm_differences(arm_run: Path) -> list[dict[str, Any]]:
             lo, hi = md - hd, md + hd
             verdict = ("reversed (TPP ahead, as the paper found)" if hi < 0 else
                        "MMP-online ahead" if lo > 0 else "not resolved (the interval holds 0)")
-            out.append({"mmp": m, "tpp": t, "mmp_ndcg1": float(per[m].mean()),
+            out.append({"challenger": m, "reference": t, "mmp_ndcg1": float(per[m].mean()),
                         "tpp_ndcg1": float(per[t].mean()), "diff": md, "half": hd,
                         "n_seeds": int(d.size), "reversed": bool(hi < 0),
                         "tied": bool(lo <= 0 <= hi) or not math.isfinite(hd),
@@ -178,13 +178,14 @@ def ablation_report(run: str | Path):
         if not (arm_run / "rounds").is_dir():
             continue
         for d in arm_differences(arm_run):
-            label = f"{_label(d['mmp'])} - {_label(d['tpp'])}"
+            label = f"{_label(d['challenger'])} - {_label(d['reference'])}"
             rows.append([name, label, f"{d['mmp_ndcg1']:.3f}", f"{d['tpp_ndcg1']:.3f}",
                          fmt_ci(d["diff"], d["half"], 3), str(d["n_seeds"]), d["verdict"]])
             if d["reversed"]:
                 reversing.append(f"{name} ({label})")
             verdicts.append(Verdict(
-                f"Arm {name}: {_label(d['tpp'])} above {_label(d['mmp'])} in mean nDCG@1",
+                f"Arm {name}: {_label(d['reference'])} above {_label(d['challenger'])} "
+                "in mean nDCG@1",
                 bool(d["reversed"]),
                 f"{arm['question']}: MMP - TPP = {fmt_ci(d['diff'], d['half'], 3)} over "
                 f"{d['n_seeds']} seeds; {d['verdict']}",

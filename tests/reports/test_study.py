@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from coactive.datasets import Dataset
 from coactive.errors import ConfigError, DatasetError
 from coactive.reports.study import (
     StudyConfig,
@@ -252,6 +253,28 @@ def test_user_study_counts_and_cross_scores(tiny_dataset, tmp_path):
     (v,) = [v for v in rep.verdicts if v.claim.startswith("Each user's learned")]
     cross = [np.mean(list(json.loads(c).values())) for c in cells["cross_scores"]]
     assert v.held == (cells["self_score"].mean() > np.mean(cross))
+    # the gaps beside the paper's Table 2, and the personas measured without a learner
+    from coactive.labeling.personas import persona_agreement
+    from coactive.labeling.preferences import get_persona
+    from coactive.reports.report import self_cross_gaps
+
+    pairs = [(g["self_score"].mean(),
+              np.mean([np.mean(list(json.loads(c).values())) for c in g["cross_scores"]]))
+             for _, g in cells.groupby("persona")]
+    a, s = self_cross_gaps(pairs)
+    assert f"mean |self - cross| {a:.2f} and signed {s:+.2f}" in md
+    assert "the paper's five users (its Table 2): 0.60 and +0.24" in md
+    ds = Dataset(tiny_dataset)
+    tasks = [t for t in ds.task_ids() if "~" not in t]  # the variants are not new tasks
+    agree = persona_agreement(ds.candidate_sets(tasks, with_trajectories=True),
+                              [get_persona("cautious"), get_persona("efficient")])
+    assert f"| cautious | 1.00 | {agree.correlation[0][1]:.2f} |" in md
+
+
+def test_self_cross_gaps():
+    from coactive.reports.report import self_cross_gaps
+
+    assert self_cross_gaps([(5.0, 4.0), (3.0, 4.0)]) == (1.0, 0.0)
 
 
 @pytest.mark.ray
