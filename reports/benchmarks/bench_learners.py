@@ -7,8 +7,12 @@
   re-rank must compute 1000 x 219 products before it can sort, which on one core alone costs
   about twice the sort, so "within 2x of the sort alone" is not reachable by any implementation.
 - Oracle-SVM (SVM-rank) training on a dataset-sized problem (1300 candidates x 219 features,
-  ratings 1-5, 16 tasks), beside scikit-learn's LinearSVC on the same objective over the
-  explicit pairwise differences (target: no slower, and under 1 s). Both objectives are printed
+  ratings 1-5, 16 tasks, 42 000 pairs), with each loss beside scikit-learn's LinearSVC with the
+  same loss and C over the explicit pairwise differences: the squared hinge (L-BFGS) against
+  ``LinearSVC(loss="squared_hinge")``, the hinge (cutting planes, the default) against
+  ``LinearSVC(loss="hinge")`` at its defaults; for the record also LinearSVC run to tol 1e-6
+  and the cutting planes without OCAS's line search, and iterations, planes and the certified
+  gap (target for each: no slower, and under 1 s). Both objectives are printed
   so that the speed is not bought with a worse solution.
 - MMP-online: time of one round (an update, which retrains on all past feedback) after 10, 20,
   40 and 80 feedbacks, with ``tol=0`` so that every round runs all ``max_passes`` passes (the
@@ -115,6 +119,17 @@ def _labelled(rng: np.random.Generator):
     return sets, ratings
 
 
+def _pair_differences(sets, ratings) -> tuple[np.ndarray, np.ndarray]:
+    diffs = []
+    for cs, r in zip(sets, ratings, strict=True):
+        i, j = np.nonzero(r[:, None] > r[None, :])
+        diffs.append(cs.phi[i] - cs.phi[j])
+    D = np.vstack(diffs)
+    y = np.ones(len(D))
+    y[1::2], D[1::2] = -1.0, -D[1::2]  # both classes for LinearSVC; same objective, no intercept
+    return D, y
+
+
 def _bench_oracle(rng: np.random.Generator, C: float = 1.0) -> list[BenchResult]:
     import warnings
 
@@ -124,16 +139,10 @@ def _bench_oracle(rng: np.random.Generator, C: float = 1.0) -> list[BenchResult]
     from coactive.learners import OracleSVM
 
     sets, ratings = _labelled(rng)
-    diffs = []
-    for cs, r in zip(sets, ratings, strict=True):
-        i, j = np.nonzero(r[:, None] > r[None, :])
-        diffs.append(cs.phi[i] - cs.phi[j])
-    D = np.vstack(diffs)
-    y = np.ones(len(D))
-    y[1::2], D[1::2] = -1.0, -D[1::2]  # both classes for LinearSVC; same objective, no intercept
+    D, y = _pair_differences(sets, ratings)
 
     t0 = time.perf_counter()
-    oracle = OracleSVM(C=C).fit(sets, ratings)
+    oracle = OracleSVM(C=C, loss="squared_hinge").fit(sets, ratings)
     t_ours = time.perf_counter() - t0
     t0 = time.perf_counter()
     with warnings.catch_warnings():
@@ -145,16 +154,96 @@ def _bench_oracle(rng: np.random.Generator, C: float = 1.0) -> list[BenchResult]
     ratio = t_ours / t_svc
     return [
         BenchResult(
-            f"SVM-rank fit, {sum(cs.n for cs in sets)} x 219, {len(D)} pairs",
+            f"SVM-rank fit, squared hinge, {sum(cs.n for cs in sets)} x 219, {len(D)} pairs",
             t_ours,
             "s",
-            "LinearSVC on pairwise differences",
+            "LinearSVC(squared_hinge) on pairwise differences",
             t_svc,
             ratio,
             "ratio <= 1 and < 1 s",
             ratio <= 1.0 and t_ours < 1.0,
             note=f"objective {oracle.objective_:.6g} vs {obj_svc:.6g}",
-        )
+        ),
+        # The hinge on the same data; its own function, so that it draws nothing from rng.
+        *_bench_oracle_hinge(sets, ratings, D, y, C),
+    ]
+
+
+def _bench_oracle_hinge(sets, ratings, D: np.ndarray, y: np.ndarray, C: float,
+                        repeats: int = 2) -> list[BenchResult]:
+    """SVM-rank's hinge (the default) against LinearSVC(loss="hinge") on the same pairs.
+
+    Times are the best of ``repeats`` runs each (the machine is shared). The objectives are
+    computed here, from each solution's weights, on the explicit pairs; the cutting planes'
+    certified lower bound says how far each is from the optimum.
+    """
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.svm import LinearSVC
+
+    from coactive.learners import OracleSVM
+
+    def objective(w: np.ndarray) -> float:
+        return float(0.5 * w @ w + C * np.sum(np.maximum(0.0, 1.0 - y * (D @ w))))
+
+    def best_of(fit):
+        times, out = [], None
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = fit()
+            times.append(time.perf_counter() - t0)
+        return min(times), out
+
+    def svc_fit(**kw):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            return LinearSVC(C=C, loss="hinge", dual=True, fit_intercept=False, **kw).fit(D, y)
+
+    t_ours, oracle = best_of(lambda: OracleSVM(C=C).fit(sets, ratings))
+    t_svc, svc = best_of(svc_fit)
+    t0 = time.perf_counter()
+    tight = svc_fit(tol=1e-6, max_iter=10_000)
+    t_tight = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        plain = OracleSVM(C=C, line_search=False).fit(sets, ratings)
+    t_plain = time.perf_counter() - t0
+
+    f_ours = objective(oracle.w_)
+    lower = oracle.objective_ * (1.0 - oracle.gap_)
+    f_svc, f_tight = objective(svc.coef_.ravel()), objective(tight.coef_.ravel())
+
+    def above(f: float) -> str:
+        return f"{100 * (f / lower - 1):.2f}%"
+
+    label = (f"SVM-rank fit, hinge (cutting planes), {sum(cs.n for cs in sets)} x 219, "
+             f"{len(D)} pairs")
+    ratio = t_ours / t_svc
+    ours_note = (f"{oracle.n_iter_} iterations, {oracle.n_planes_} planes, gap "
+                 f"{oracle.gap_:.1e} (epsilon {oracle.epsilon:g})")
+    return [
+        BenchResult(
+            label, t_ours, "s", "LinearSVC(hinge), its defaults, on pairwise differences", t_svc,
+            ratio, "ratio <= 1 and < 1 s", ratio <= 1.0 and t_ours < 1.0,
+            note=f"objective {f_ours:.6g} vs {f_svc:.6g} (above the certified lower bound "
+            f"{lower:.6g}: {above(f_ours)} vs {above(f_svc)}); {ours_note}; LinearSVC "
+            f"{svc.n_iter_} iterations (max_iter 1000)",
+        ),
+        BenchResult(
+            label, t_ours, "s", "LinearSVC(hinge), tol 1e-6, max_iter 10000", t_tight,
+            t_ours / t_tight,
+            note=f"for the record: objective {f_ours:.6g} vs {f_tight:.6g} ({above(f_ours)} vs "
+            f"{above(f_tight)} above the lower bound); LinearSVC {tight.n_iter_} iterations",
+        ),
+        BenchResult(
+            "SVM-rank fit, hinge, Joachims 2006 as published (no line search)", t_plain, "s",
+            "with OCAS's line search (the default)", t_ours, t_plain / t_ours,
+            note=f"for the record: {plain.n_iter_} iterations (max_iter {plain.max_iter}), "
+            f"objective {plain.objective_:.6g}, gap {plain.gap_:.2f}, converged "
+            f"{plain.converged_}",
+        ),
     ]
 
 
