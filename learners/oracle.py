@@ -188,7 +188,7 @@ def _simplex_qp(A: np.ndarray, b: np.ndarray, C: float, lam: np.ndarray) -> np.n
     tenth of SLSQP's time, from scratch each call) would be a new dependency. This is the
     textbook primal active-set method (Nocedal and Wright, Algorithm 16.3) on the simplex: exact
     up to rounding, and warm-started from the previous iteration's solution it needs a few
-    pivots per new plane (about 9 on average there; under 1 s of the whole fit). Each step
+    pivots per new plane (about 9 on average there; 0.9 s of a 2 s fit). Each step
     solves the equality-constrained problem on the free variables in the differences to one
     reference variable; where that reduced Hessian is singular it follows a direction of zero
     curvature and descent to the boundary, as such methods must.
