@@ -13,6 +13,7 @@ from __future__ import annotations
 import importlib.metadata
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -36,9 +37,13 @@ COACTIVE = str(Path(sys.executable).with_name("coactive"))
 @pytest.fixture(scope="module")
 def plugin_env(tmp_path_factory):
     target = tmp_path_factory.mktemp("site")
+    # built from a copy of its sources: a build in place leaves build/ and egg-info in the
+    # repository, and a stale build/lib would be installed instead of the sources
+    source = tmp_path_factory.mktemp("src") / PLUGIN.name
+    shutil.copytree(PLUGIN, source, ignore=shutil.ignore_patterns("build", "*.egg-info"))
     res = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
                           "--no-build-isolation", "--no-index", "--target", str(target),
-                          str(PLUGIN)], capture_output=True, text=True, timeout=300,
+                          str(source)], capture_output=True, text=True, timeout=300,
                          cwd=tmp_path_factory.mktemp("build"))
     assert res.returncode == 0, res.stdout + res.stderr
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(target), str(REPO)]))
