@@ -23,6 +23,7 @@ _STAGE_CLIS = (
     "coactive.reports.cli",
     "coactive.check_cli",
     "coactive.demo",
+    "coactive.reproduce",
 )
 
 

@@ -150,6 +150,11 @@ class Verdict:
     """The figures the verdict was decided on, for tests and tools."""
 
 
+BLOCKS = "report.blocks.json"
+"""The report's content as (kind, content) blocks (headings, paragraphs, tables, figures), for
+pages that gather several reports (``coactive reproduce``'s index)."""
+
+
 @dataclass(frozen=True)
 class Report:
     """What :func:`build_report` wrote."""
@@ -980,6 +985,7 @@ def build_report(run: str | Path) -> Report:
     atomic_write_bytes(run / "report.md", md.encode())
     atomic_write_bytes(run / "report.html", page.encode())
     atomic_write_json(run / "verdicts.json", [asdict(v) for v in verdicts])
+    atomic_write_json(run / BLOCKS, blocks)
     return Report(run / "report.md", run / "report.html", tuple(figures), tuple(verdicts))
 
 

@@ -157,7 +157,7 @@ def arm_differences(arm_run: Path) -> list[dict[str, Any]]:
 def ablation_report(run: str | Path):
     """``RUN/report.md``, ``report.html`` and ``verdicts.json`` of an ablation run: each arm's
     differences, and the factors that reverse the ordering."""
-    from coactive.reports.report import Report, Verdict, _render, fmt_ci
+    from coactive.reports.report import BLOCKS, Report, Verdict, _render, fmt_ci
 
     run = Path(run)
     import json
@@ -208,6 +208,7 @@ def ablation_report(run: str | Path):
     from dataclasses import asdict
 
     atomic_write_json(run / "verdicts.json", [asdict(v) for v in verdicts])
+    atomic_write_json(run / BLOCKS, blocks)
     return Report(run / "report.md", run / "report.html", (), tuple(verdicts))
 
 
